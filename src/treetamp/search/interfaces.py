@@ -1,0 +1,77 @@
+"""What the search needs from the world, and what it hands back: the only contract with `planner`.
+
+The search never touches the simulator. `planner.py` wraps the stream map of a task
+(the PyBullet streams for the pick domain, a synthetic table in the tests) in a
+`StepRunner`; the search calls it for every step of an operator plan.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal, Mapping, Protocol, Sequence
+
+import numpy as np
+
+from treetamp.skeleton.types import Step
+
+DecisionKind = Literal["discrete", "continuous"]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A free choice inside a step: one of `choices`, or a seed in [0, 1]^dim."""
+
+    kind: DecisionKind
+    choices: tuple[Any, ...] = ()
+    dim: int = 0
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Why a step failed: the stream or action, its bound inputs, a reason code, detail text."""
+
+    step: str
+    reason: str
+    inputs: tuple[str, ...] = ()
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The result of running one step on bound inputs.
+
+    `outputs` maps the step's output placeholders to real values; `state` is an opaque
+    token for the world state after the step (restored before running a child);
+    `motion_cost` is the robot motion the step added (base path + arm joint path).
+    """
+
+    ok: bool
+    outputs: Mapping[str, Any] = field(default_factory=dict)
+    state: Any = None
+    motion_cost: float = 0.0
+    failure: Failure | None = None
+
+
+class StepRunner(Protocol):
+    def root_state(self) -> Any:
+        """World state token at the start of every branch."""
+
+    def decision(self, step: Step) -> Decision | None:
+        """The free choice of this step, or None if the step has none (a transition step)."""
+
+    def run(self, step: Step, bindings: Mapping[str, Any], choice: Any, state: Any,
+            rng: np.random.Generator) -> Outcome:
+        """Restore `state`, run `step` with its inputs resolved through `bindings`.
+
+        `choice` is the policy's value for a decision step, None otherwise. Must not raise:
+        an exception inside a stream is reported as a failed Outcome.
+        """
+
+
+class Policy(Protocol):
+    """Proposes the next value at a decision node."""
+
+    name: str
+
+    def propose(self, step: Step, decision: Decision, bindings: Mapping[str, Any],
+                tried: Sequence[Any], rng: np.random.Generator) -> Any:
+        """A discrete choice not in `tried` (None when all are tried), or a continuous seed."""
