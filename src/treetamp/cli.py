@@ -1,0 +1,142 @@
+"""The `treetamp` command. Exit status: 0 success, 1 no plan, 2 bad input (one message, no traceback)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from treetamp.errors import InputError
+
+DATA = Path(__file__).parent / "data"
+BUILTIN_TASKS = {"pick": (DATA / "pick_domain.pddl", DATA / "pick_stream.pddl", DATA / "pick_problem.pddl")}
+
+
+def _read(path: str) -> str:
+    try:
+        return Path(path).read_text()
+    except OSError as e:
+        raise InputError(f"cannot read file: {e.strerror}", path) from None
+
+
+def _pddl_kind(text: str) -> str:
+    import re
+
+    m = re.search(r"\(\s*define\s*\(\s*(domain|problem|stream)\b", text, re.IGNORECASE)
+    return m.group(1).lower() if m else "unknown"
+
+
+def cmd_check(args) -> int:
+    from treetamp.lang.pddl import parse_domain, parse_problem
+    from treetamp.lang.streams import parse_streams
+
+    texts = {f: _read(f) for f in args.files}
+    domain = None
+    kinds = {}
+    for f, text in texts.items():
+        kinds[f] = "scenario" if f.endswith((".yaml", ".yml")) else _pddl_kind(text)
+        if kinds[f] == "domain":
+            domain = parse_domain(text, f)
+            for w in domain.warnings:
+                print(w, file=sys.stderr)
+    for f, text in texts.items():
+        kind = kinds[f]
+        if kind == "problem":
+            if domain is None:
+                raise InputError("a problem file is checked against its domain: pass the domain "
+                                 "file too, e.g. `treetamp check domain.pddl problem.pddl`", f)
+            parse_problem(text, domain, f)
+        elif kind == "stream":
+            parse_streams(text, f, domain)
+        elif kind == "scenario":
+            from treetamp.world.scenario import load_scenario
+
+            load_scenario(f)
+        elif kind == "unknown":
+            raise InputError("expected a PDDL file starting with '(define (domain|problem|stream ...)' "
+                             "or a scenario file ending in .yaml", f, 1, 1)
+        print(f"{f}: ok ({kind})")
+    return 0
+
+
+def _task_files(args) -> tuple[str, str, str]:
+    if args.builtin:
+        if args.builtin not in BUILTIN_TASKS:
+            raise InputError(f"unknown built-in task {args.builtin!r}; expected one of "
+                             f"{', '.join(BUILTIN_TASKS)}", "<command line>")
+        return tuple(map(str, BUILTIN_TASKS[args.builtin]))  # type: ignore[return-value]
+    if len(args.files) != 3:
+        raise InputError("expected DOMAIN STREAM PROBLEM (three files) or --builtin NAME", "<command line>")
+    return tuple(args.files)  # type: ignore[return-value]
+
+
+def cmd_skeletons(args) -> int:
+    from treetamp.lang.pddl import parse_domain, parse_problem
+    from treetamp.lang.streams import parse_streams
+    from treetamp.skeleton.generate import generate_skeletons
+
+    dfile, sfile, pfile = _task_files(args)
+    domain = parse_domain(_read(dfile), dfile)
+    streams = parse_streams(_read(sfile), sfile, domain)
+    problem = parse_problem(_read(pfile), domain, pfile)
+    report = generate_skeletons(domain, streams, problem, k=args.k)
+    if args.json:
+        print(json.dumps([skeleton_json(s) for s in report.skeletons], indent=2))
+    else:
+        for i, s in enumerate(report.skeletons):
+            print(f"skeleton {i}  cost {s.cost:g}")
+            for a in s.actions:
+                print(f"  {a}")
+            print("  operators: " + " -> ".join(str(o) for o in s.operators))
+        print(f"{len(report.skeletons)} skeleton(s) from {report.plans_seen} plan(s) in "
+              f"{report.planner_calls} planner call(s), {report.time_s:.2f} s; rejected: "
+              f"{dict(report.rejected) or 'none'}{'; plan space exhausted' if report.exhausted else ''}")
+    return 0 if report.skeletons else 1
+
+
+def skeleton_json(s) -> dict:
+    from treetamp.skeleton.types import StreamStep
+
+    ops = []
+    for o in s.operators:
+        if isinstance(o, StreamStep):
+            ops.append({"stream": o.stream, "inputs": list(o.inputs), "outputs": list(o.outputs),
+                        **({"negated": True} if o.negated else {})})
+        else:
+            ops.append({"action": o.action, "args": list(o.args)})
+    return {"cost": s.cost, "actions": [{"name": a.action, "args": list(a.args)} for a in s.actions],
+            "operators": ops}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="treetamp", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("check", help="validate PDDL, stream and scenario files")
+    p.add_argument("files", nargs="+")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("skeletons", help="top-k skeleton plans with their operator plans")
+    p.add_argument("files", nargs="*", metavar="DOMAIN STREAM PROBLEM")
+    p.add_argument("-k", type=int, default=10, help="number of distinct skeletons (default 10)")
+    p.add_argument("--builtin", metavar="NAME", help="use a shipped task instead of files: pick")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_skeletons)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

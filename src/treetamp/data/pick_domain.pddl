@@ -1,0 +1,38 @@
+; Mobile-manipulator pick (and place) domain, after table II of "Deep object-centered
+; Heuristic for Robot Planning". Untyped, in PDDLStream's style: the stream file
+; certifies the static facts (GraspDir, Grasp, Reach, BaseMotion, Kin, ArmMotion).
+(define (domain pick)
+  (:requirements :strips :equality :negative-preconditions :action-costs)
+  (:predicates
+    (Graspable ?o) (Surface ?s) (Placeable ?o ?s)
+    (Pose ?o ?p) (PlacePose ?o ?p) (Supported ?o ?p ?s) (AtPose ?o ?p)
+    (GraspDir ?o ?d) (Grasp ?o ?d ?g)
+    (BaseConf ?q) (AtBase ?q) (Reach ?o ?p ?g ?q)
+    (BaseMotion ?q1 ?t ?q2)
+    (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t)
+    (HandEmpty) (AtGrasp ?o ?g) (Holding ?o) (CanMove))
+  (:functions (Dist ?q1 ?q2) (ManipCost))
+
+  ; CanMove forbids two base motions in a row, so skeletons never drive there and back.
+  (:action move-free-base
+    :parameters (?q1 ?q2 ?t)
+    :precondition (and (AtBase ?q1) (BaseMotion ?q1 ?t ?q2) (CanMove) (not (= ?q1 ?q2)))
+    :effect (and (AtBase ?q2) (not (AtBase ?q1)) (not (CanMove))
+                 (increase (total-cost) (Dist ?q1 ?q2))))
+
+  (:action pick
+    :parameters (?o ?p ?g ?q ?a ?t)
+    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q)
+                       (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
+    :effect (and (AtGrasp ?o ?g) (Holding ?o) (CanMove) (not (AtPose ?o ?p)) (not (HandEmpty))
+                 (increase (total-cost) (ManipCost))))
+
+  ; Only sampled placements: putting a box back where it was picked is never progress.
+  (:action place
+    :parameters (?o ?p ?g ?q ?a ?t)
+    :precondition (and (AtGrasp ?o ?g) (PlacePose ?o ?p) (AtBase ?q)
+                       (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
+    :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (not (AtGrasp ?o ?g)) (not (Holding ?o))
+                 (increase (total-cost) (ManipCost))))
+
+)

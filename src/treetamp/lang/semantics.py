@@ -1,0 +1,199 @@
+"""What formulas mean on a set of ground facts: matching, truth, derived predicates, successors.
+
+Used to instantiate streams optimistically, to replay skeletons symbolically (loops,
+early goals) and to find which stream certifies which precondition.
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+from itertools import product
+from typing import Iterable, Iterator, Mapping, Sequence
+
+from treetamp.lang.ast import (And, Atom, Axiom, Domain, Exists, Forall, ForallEffect, Formula,
+                               Imply, Increase, Literal, Not, Or, Param, When)
+
+Fact = tuple[str, ...]           # (predicate, arg1, ...)
+
+
+class Objects:
+    """Objects by type, with subtypes folded in, for quantifiers and typed parameters."""
+
+    def __init__(self, typed: Iterable[Param], types: Mapping[str, str]):
+        self.by_type: dict[str, list[str]] = defaultdict(list)
+        self.type_of: dict[str, str] = {}
+        for p in typed:
+            if p.name in self.type_of:
+                continue
+            self.type_of[p.name] = p.type
+            t, seen = p.type, set()
+            while t not in seen:
+                seen.add(t)
+                self.by_type[t].append(p.name)
+                if t == "object":
+                    break
+                t = types.get(t, "object")
+
+    def of(self, type_: str) -> list[str]:
+        return self.by_type.get(type_, [])
+
+
+def fact(atom: Atom, subst: Mapping[str, str] | None = None) -> Fact:
+    if subst:
+        return (atom.predicate,) + tuple(subst.get(a, a) for a in atom.args)
+    return (atom.predicate,) + atom.args
+
+
+class FactIndex:
+    """Facts indexed by predicate, so joins only scan the relevant ones."""
+
+    def __init__(self, facts: Iterable[Fact] = ()):
+        self.by_pred: dict[str, set[Fact]] = defaultdict(set)
+        for f in facts:
+            self.by_pred[f[0]].add(f)
+
+    def add(self, f: Fact) -> bool:
+        bucket = self.by_pred[f[0]]
+        if f in bucket:
+            return False
+        bucket.add(f)
+        return True
+
+    def __contains__(self, f: Fact) -> bool:
+        return f in self.by_pred.get(f[0], ())
+
+    def all(self) -> set[Fact]:
+        return {f for b in self.by_pred.values() for f in b}
+
+
+def match(atoms: Sequence[Atom], facts: FactIndex, subst: dict[str, str] | None = None
+          ) -> Iterator[dict[str, str]]:
+    """Every extension of `subst` under which all `atoms` are facts (a conjunctive join)."""
+    subst = dict(subst or {})
+    if not atoms:
+        yield subst
+        return
+    # Join the most constrained atom first: fewest candidate facts.
+    first = min(atoms, key=lambda a: len(facts.by_pred.get(a.predicate, ())))
+    rest = [a for a in atoms if a is not first]
+    if first.predicate == "=":
+        a, b = (subst.get(x, x) for x in first.args)
+        if a == b and not a.startswith("?"):
+            yield from match(rest, facts, subst)
+        return
+    for f in facts.by_pred.get(first.predicate, ()):
+        s, ok = dict(subst), True
+        for term, value in zip(first.args, f[1:]):
+            bound = s.get(term, term if not term.startswith("?") else None)
+            if bound is None:
+                s[term] = value
+            elif bound != value:
+                ok = False
+                break
+        if ok:
+            yield from match(rest, facts, s)
+
+
+def holds(f: Formula, facts: FactIndex, objects: Objects, subst: Mapping[str, str]) -> bool:
+    if isinstance(f, Atom):
+        if f.predicate == "=":
+            a, b = (subst.get(x, x) for x in f.args)
+            return a == b
+        return fact(f, subst) in facts
+    if isinstance(f, Not):
+        return not holds(f.arg, facts, objects, subst)
+    if isinstance(f, And):
+        return all(holds(p, facts, objects, subst) for p in f.parts)
+    if isinstance(f, Or):
+        return any(holds(p, facts, objects, subst) for p in f.parts)
+    if isinstance(f, Imply):
+        return not holds(f.condition, facts, objects, subst) or holds(f.consequence, facts, objects, subst)
+    if isinstance(f, (Exists, Forall)):
+        test = any if isinstance(f, Exists) else all
+        return test(holds(f.body, facts, objects, s) for s in assignments(f.params, objects, subst))
+    raise TypeError(f"not a formula: {f!r}")
+
+
+def assignments(params: Sequence[Param], objects: Objects, subst: Mapping[str, str]
+                ) -> Iterator[dict[str, str]]:
+    for values in product(*(objects.of(p.type) for p in params)):
+        s = dict(subst)
+        s.update(zip((p.name for p in params), values))
+        yield s
+
+
+def positive_atoms(f: Formula) -> list[Atom]:
+    """Atoms every satisfying state must contain: used to seed joins before full checks."""
+    if isinstance(f, Atom):
+        return [f] if f.predicate != "=" else []
+    if isinstance(f, And):
+        return [a for p in f.parts for a in positive_atoms(p)]
+    if isinstance(f, Exists):
+        return positive_atoms(f.body)
+    return []
+
+
+def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects) -> FactIndex:
+    """Close `facts` under the derived predicates (naive fixpoint; bodies assumed stratified)."""
+    if not axioms:
+        return facts
+    closed = FactIndex(facts.all())
+    changed = True
+    while changed:
+        changed = False
+        for ax in axioms:
+            for head in _derivable(ax, closed, objects):
+                changed |= closed.add(head)
+    return closed
+
+
+def _derivable(ax: Axiom, facts: FactIndex, objects: Objects) -> Iterator[Fact]:
+    body = ax.body.body if isinstance(ax.body, Exists) else ax.body
+    seeds = positive_atoms(body)
+    head_vars = [p for p in ax.params]
+    for s in match(seeds, facts) if seeds else assignments(head_vars, objects, {}):
+        missing = [p for p in head_vars if p.name not in s]
+        for full in assignments(missing, objects, s) if missing else [s]:
+            if holds(ax.body, facts, objects, full):
+                yield fact(ax.head, full)
+
+
+def applicable(domain: Domain, name: str, args: Sequence[str], facts: FactIndex,
+               objects: Objects) -> bool:
+    action = domain.action(name)
+    subst = dict(zip((p.name for p in action.params), args))
+    return holds(action.precondition, derive(domain.axioms, facts, objects), objects, subst)
+
+
+def successor(domain: Domain, name: str, args: Sequence[str], facts: FactIndex,
+              objects: Objects) -> FactIndex:
+    """The state after a ground action (deletes before adds, conditions read the old state)."""
+    action = domain.action(name)
+    subst = dict(zip((p.name for p in action.params), args))
+    derived = derive(domain.axioms, facts, objects)
+    adds: list[Fact] = []
+    dels: list[Fact] = []
+    _collect(action.effects, subst, derived, objects, adds, dels)
+    base = facts.all()
+    base.difference_update(dels)
+    base.update(adds)
+    return FactIndex(base)
+
+
+def _collect(effects, subst, facts, objects, adds, dels) -> None:
+    for e in effects:
+        if isinstance(e, Literal):
+            (adds if e.positive else dels).append(fact(e.atom, subst))
+        elif isinstance(e, When):
+            if holds(e.condition, facts, objects, subst):
+                _collect(e.effects, subst, facts, objects, adds, dels)
+        elif isinstance(e, ForallEffect):
+            for s in assignments(e.params, objects, subst):
+                _collect(e.effects, s, facts, objects, adds, dels)
+        elif isinstance(e, Increase):
+            continue
+
+
+def basic_facts(facts: FactIndex, domain: Domain) -> frozenset[Fact]:
+    """The state without derived facts: what identifies a symbolic state for loop checks."""
+    derived = {ax.head.predicate for ax in domain.axioms}
+    return frozenset(f for f in facts.all() if f[0] not in derived)

@@ -1,0 +1,102 @@
+"""Top-k skeletons: instantiate optimistically, ask K* for plans, keep K distinct loopless ones."""
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+from dataclasses import replace
+
+from treetamp.lang.ast import And, Atom, Domain, Not, Problem, StreamFile
+from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
+from treetamp.skeleton.instantiate import instantiate, optimistic_problem
+from treetamp.skeleton.kstar import top_k
+from treetamp.skeleton.plans import Rejected, SkeletonBuilder
+from treetamp.skeleton.types import Skeleton
+
+
+@dataclass
+class SkeletonReport:
+    skeletons: list[Skeleton]
+    planner_calls: int = 0
+    plans_seen: int = 0
+    rejected: Counter = field(default_factory=Counter)
+    exhausted: bool = False
+    instances: int = 0
+    levels: int = 0
+    time_s: float = 0.0
+
+
+def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k: int = 10,
+                       max_levels: int = 8, max_ask: int = 2000, timeout_s: float = 60.0
+                       ) -> SkeletonReport:
+    """The K cheapest distinct, loopless skeletons (fewer when the plan space runs out).
+
+    Top-k planners return the same skeleton under other placeholder names and the same plan
+    with loops inserted, so we ask for more plans (doubling) until K survive.
+    """
+    start = time.perf_counter()
+    opt = instantiate(domain, streams, problem, max_levels=max_levels)
+    names = NameMap()
+    constants = {t.name: v for t, v in problem.numeric_init if not t.args}
+    guarded, oproblem = guard_goal(domain, optimistic_problem(problem, opt))
+    dom_text = domain_to_pddl(guarded, names, constants)
+    prob_text = problem_to_pddl(oproblem, guarded, names)
+    report = SkeletonReport([], instances=len(opt.instances), levels=opt.levels)
+    ask = max(k, 1)
+    heuristic = "blind()" if needs_blind(domain) else "lmcut(transform=undo_to_origin())"
+    while True:
+        result = top_k(dom_text, prob_text, ask, heuristic=heuristic,
+                       timeout_s=max(1.0, timeout_s - (time.perf_counter() - start)))
+        report.planner_calls += 1
+        builder = SkeletonBuilder(domain, streams, problem, opt)
+        found: list[Skeleton] = []
+        rejected: Counter = Counter()
+        for plan in result.plans:
+            actions = [tuple(names.reverse(x) for x in a) for a in plan.actions]
+            out = builder.build(actions, plan.cost, len(found))
+            if isinstance(out, Rejected):
+                rejected[out.reason] += 1
+            else:
+                found.append(out)
+                if len(found) == k:
+                    break
+        # Past the loopless plans, K* only returns loops of them: a doubling that adds no
+        # new skeleton is taken as the space being exhausted.
+        stalled = report.planner_calls > 1 and len(found) == len(report.skeletons)
+        report.skeletons, report.rejected = found, rejected
+        report.plans_seen = len(result.plans)
+        report.exhausted = result.exhausted or stalled
+        if len(found) >= k or report.exhausted or ask >= max_ask:
+            break
+        ask = min(ask * 2, max_ask)
+    report.time_s = time.perf_counter() - start
+    return report
+
+
+def needs_blind(domain: Domain) -> bool:
+    """Axioms or conditional effects rule out LM-cut in Fast Downward."""
+    return bool(domain.axioms) or "When(" in repr(domain.actions)
+
+
+def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
+    """Forbid every action once the goal holds, so the planner never returns plans that reach
+    the goal, undo it and reach it again (K* otherwise spends most of its plans on those).
+
+    The guard is `(not GOAL)` in every precondition; goal objects become domain constants so
+    the domain may name them. Fast Downward splits the disjunction this makes into operators.
+    """
+    goal_objects = {a for a in _terms(problem.goal) if not a.startswith("?")}
+    constants = domain.constants + tuple(o for o in problem.objects if o.name in goal_objects)
+    objects = tuple(o for o in problem.objects if o.name not in goal_objects)
+    actions = tuple(replace(a, precondition=And((a.precondition, Not(problem.goal))))
+                    for a in domain.actions)
+    return replace(domain, constants=constants, actions=actions), replace(problem, objects=objects)
+
+
+def _terms(f) -> set[str]:
+    if isinstance(f, Atom):
+        return set(f.args)
+    children = getattr(f, "parts", None) or [getattr(f, x) for x in ("arg", "body", "condition", "consequence")
+                                             if hasattr(f, x)]
+    return set().union(*(_terms(c) for c in children)) if children else set()
