@@ -40,15 +40,14 @@ def cmd_check(args) -> int:
             domain = parse_domain(text, f)
             for w in domain.warnings:
                 print(w, file=sys.stderr)
+    streams = {f: parse_streams(t, f, domain) for f, t in texts.items() if kinds[f] == "stream"}
     for f, text in texts.items():
         kind = kinds[f]
         if kind == "problem":
             if domain is None:
                 raise InputError("a problem file is checked against its domain: pass the domain "
                                  "file too, e.g. `treetamp check domain.pddl problem.pddl`", f)
-            parse_problem(text, domain, f)
-        elif kind == "stream":
-            parse_streams(text, f, domain)
+            parse_problem(text, domain, f, next(iter(streams.values()), None))
         elif kind == "scenario":
             from treetamp.world.scenario import load_scenario
 
@@ -79,7 +78,7 @@ def cmd_skeletons(args) -> int:
     dfile, sfile, pfile = _task_files(args)
     domain = parse_domain(_read(dfile), dfile)
     streams = parse_streams(_read(sfile), sfile, domain)
-    problem = parse_problem(_read(pfile), domain, pfile)
+    problem = parse_problem(_read(pfile), domain, pfile, streams)
     report = generate_skeletons(domain, streams, problem, k=args.k)
     if args.json:
         print(json.dumps([skeleton_json(s) for s in report.skeletons], indent=2))

@@ -194,6 +194,18 @@ class StreamFile:
     rules: tuple[Rule, ...] = ()
     file: str = "<stream>"
 
+    def predicate_arities(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for s in self.streams:
+            for a in s.domain + s.certified:
+                out.setdefault(a.predicate, len(a.args))
+        for r in self.rules:
+            for a in r.domain + r.certified:
+                out.setdefault(a.predicate, len(a.args))
+        for p in self.predicates:
+            out.setdefault(p.head.predicate, len(p.head.args))
+        return out
+
     def stream(self, name: str) -> Stream:
         for s in self.streams:
             if s.name == name:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from treetamp.lang.ast import Action, Atom, Axiom, Domain, Param, Problem
+from treetamp.lang.ast import Action, Atom, Axiom, Domain, Param, Problem, StreamFile
 from treetamp.lang.reader import Reader, keyword_args, sections
 from treetamp.lang.sexpr import SList, Sym, parse_sexpr
 
@@ -126,8 +126,14 @@ def _lax_requirements(reader: Reader, reqs: list[str], actions, axioms, node) ->
             reader.warn(f"the domain uses {req} without declaring it in :requirements", node)
 
 
-def parse_problem(text: str, domain: Domain, file: str = "<problem>") -> Problem:
-    reader = Reader(file, predicates=dict(domain.predicates), functions=dict(domain.functions),
+def parse_problem(text: str, domain: Domain, file: str = "<problem>",
+                  streams: StreamFile | None = None) -> Problem:
+    """Initial facts may use the stream file's predicates too (Graspable, Pose, ...)."""
+    predicates = dict(domain.predicates)
+    if streams is not None:
+        for name, arity in streams.predicate_arities().items():
+            predicates.setdefault(name, tuple(Param(f"?x{i}") for i in range(arity)))
+    reader = Reader(file, predicates=predicates, functions=dict(domain.functions),
                     constants={c.name for c in domain.constants})
     node = parse_sexpr(text, file)
     name = _header(node, reader, "problem")
@@ -168,5 +174,5 @@ def load_domain(path: str | Path) -> Domain:
     return parse_domain(Path(path).read_text(), str(path))
 
 
-def load_problem(path: str | Path, domain: Domain) -> Problem:
-    return parse_problem(Path(path).read_text(), domain, str(path))
+def load_problem(path: str | Path, domain: Domain, streams: StreamFile | None = None) -> Problem:
+    return parse_problem(Path(path).read_text(), domain, str(path), streams)

@@ -42,6 +42,8 @@ def parse_sexpr(text: str, file: str = "<input>") -> SList:
                 line += nl
                 line_start = m.start() + tok.rindex("\n") + 1
             continue
+        if top is not None and tok == ")":
+            raise InputError("unbalanced parenthesis: ')' without a matching '('", file, line, col)
         if top is not None:
             raise InputError("unexpected text after the closing parenthesis of the definition",
                              file, line, col)

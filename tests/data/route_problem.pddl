@@ -1,0 +1,5 @@
+(define (problem route-1)
+  (:domain route)
+  (:objects a b c - place)
+  (:init (Place a) (Place b) (Place c) (At a))
+  (:goal (At c)))
