@@ -42,6 +42,9 @@ class Outcome:
     `outputs` maps the step's output placeholders to real values; `state` is an opaque
     token for the world state after the step (restored before running a child);
     `motion_cost` is the robot motion the step added (base path + arm joint path).
+    `deterministic` (added for the search): True when re-running the step on the same inputs
+    and state would give the same outcome (a fixed grasp pose, a collision test); a transition
+    made only of such steps is never retried. The default, False, allows retries.
     """
 
     ok: bool
@@ -49,6 +52,7 @@ class Outcome:
     state: Any = None
     motion_cost: float = 0.0
     failure: Failure | None = None
+    deterministic: bool = False
 
 
 class StepRunner(Protocol):
@@ -74,4 +78,7 @@ class Policy(Protocol):
 
     def propose(self, step: Step, decision: Decision, bindings: Mapping[str, Any],
                 tried: Sequence[Any], rng: np.random.Generator) -> Any:
-        """A discrete choice not in `tried` (None when all are tried), or a continuous seed."""
+        """A discrete choice not in `tried` (None when all are tried), or a continuous seed.
+
+        Returning None at any time declines: that decision node makes no more children.
+        """

@@ -1,0 +1,195 @@
+"""NEW-CHILD (alg. 3): ask the policy, run the depth's steps through the runner, make the child.
+
+Also where branches are opened, so that every node is born in one place with one id counter.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from treetamp.search.config import SearchConfig
+from treetamp.search.failures import FailureLog
+from treetamp.search.interfaces import Failure, Outcome, Policy, StepRunner
+from treetamp.search.nodes import Branch, Node, NodeKind, Segment, segment_operators, skeleton_text
+from treetamp.search.reward import reward
+from treetamp.skeleton.types import Skeleton, Step, StreamStep, is_placeholder
+
+_NOT_STARTED = object()
+
+
+def derive_rng(rng: np.random.Generator) -> np.random.Generator:
+    """An independent generator drawn deterministically from `rng` (same seed, same children)."""
+    try:
+        return rng.spawn(1)[0]
+    except (AttributeError, TypeError, ValueError):  # a generator without a SeedSequence
+        return np.random.default_rng(int(rng.integers(2**63)))
+
+
+def step_inputs(step: Step) -> tuple[str, ...]:
+    return step.inputs if isinstance(step, StreamStep) else step.args
+
+
+def step_outputs(step: Step) -> tuple[str, ...]:
+    return step.outputs if isinstance(step, StreamStep) else ()
+
+
+def describe_inputs(step: Step, bindings: Any) -> tuple[str, ...]:
+    """Inputs as text for a failure record: `#g0=<value>` for placeholders, names otherwise."""
+    out = []
+    for name in step_inputs(step):
+        if is_placeholder(name):
+            text = repr(bindings.get(name, "<unbound>"))
+            out.append(f"{name}={text if len(text) <= 60 else text[:57] + '...'}")
+        else:
+            out.append(name)
+    return tuple(out)
+
+
+def _clean_cost(cost: Any) -> float:
+    """A runner's motion cost as a usable number: NaN and negatives count as no motion."""
+    try:
+        c = float(cost)
+    except (TypeError, ValueError):
+        return 0.0
+    return c if c >= 0 and not math.isnan(c) else 0.0
+
+
+class Expander:
+    """Creates nodes: the root, branches, and children through the runner and the policy."""
+
+    def __init__(self, runner: StepRunner, policy: Policy, rng: np.random.Generator,
+                 config: SearchConfig, failures: FailureLog) -> None:
+        self.runner = runner
+        self.policy = policy
+        self.config = config
+        self.failures = failures
+        # Two independent streams: the policy's draws do not shift when a stream draws more.
+        self.policy_rng = derive_rng(rng)
+        self._runner_rng = derive_rng(rng)
+        self._root_state: Any = _NOT_STARTED
+        self.nodes = 0
+
+    def _node(self, kind: NodeKind, parent: Node | None, **fields: Any) -> Node:
+        node = Node(id=self.nodes, kind=kind, parent=parent,
+                    depth=0 if parent is None else parent.depth + 1, **fields)
+        self.nodes += 1
+        if parent is not None:
+            parent.children.append(node)
+        return node
+
+    def make_root(self) -> Node:
+        return self._node("root", None)
+
+    def open_branch(self, root: Node, skeleton: Skeleton) -> Node:
+        """A new skeleton node under the root, with its first depth already in place."""
+        if self._root_state is _NOT_STARTED:
+            self._root_state = self.runner.root_state()
+        segments = segment_operators(skeleton.operators, self.runner.decision)
+        branch = Branch(skeleton, segments, index=len(root.children))
+        sk = self._node("skeleton", root, branch=branch, state=self._root_state,
+                        step=skeleton_text(skeleton))
+        self._advance(sk, level=0, bindings={}, state=self._root_state, cost=0.0, decision=None)
+        return sk
+
+    def new_child(self, node: Node) -> Node | None:
+        """Alg. 3. None only when the policy declines (returns None): the node then stops expanding."""
+        seg = node.segment
+        assert seg is not None, "only decision and transition nodes make children"
+        choice = None
+        if seg.kind == "decision":
+            choice = self._propose(node, seg)
+            if choice is None:
+                node.exhausted = True
+                return None
+        bindings = dict(node.bindings)
+        state, cost = node.state, node.motion_cost
+        repeatable = True
+        for step in seg.steps:
+            outcome = self._run(step, bindings, choice, state)
+            cost += _clean_cost(outcome.motion_cost)
+            repeatable = repeatable and outcome.deterministic
+            failure = self._check(step, outcome, bindings)
+            if failure is not None:
+                self._attempt_done(node, seg, repeatable)
+                self.failures.add(failure)
+                r = reward(node.level, node.branch.depth_total, cost, False, self.config)
+                return self._node("terminal", node, branch=node.branch, level=node.level,
+                                  bindings=bindings, state=state, motion_cost=cost,
+                                  decision=choice, step=str(step), failure=failure,
+                                  reward=r, value=r, alive=False)
+            bindings.update(outcome.outputs)
+            if outcome.state is not None:  # None: the step left the world as it was
+                state = outcome.state
+        self._attempt_done(node, seg, repeatable)
+        return self._advance(node, node.level + 1, bindings, state, cost, choice)
+
+    @staticmethod
+    def _attempt_done(node: Node, seg: Segment, repeatable: bool) -> None:
+        if seg.kind == "transition" and repeatable:
+            node.exhausted = True  # every step said it is deterministic: a retry repeats this one
+
+    def _advance(self, parent: Node, level: int, bindings: dict[str, Any], state: Any,
+                 cost: float, decision: Any) -> Node:
+        """The node standing before depth `level`, or the success terminal after the last."""
+        branch = parent.branch
+        assert branch is not None
+        if level >= branch.depth_total:
+            r = reward(level, branch.depth_total, cost, True, self.config)
+            return self._node("terminal", parent, branch=branch, level=level, bindings=bindings,
+                              state=state, motion_cost=cost, decision=decision, success=True,
+                              reward=r, value=r, alive=False)
+        seg: Segment = branch.segments[level]
+        return self._node(seg.kind, parent, branch=branch, level=level, bindings=bindings,
+                          state=state, motion_cost=cost, decision=decision, step=seg.text)
+
+    def _propose(self, node: Node, seg: Segment) -> Any:
+        decision = seg.decision
+        assert decision is not None
+        step = seg.steps[0]
+        tried = node.tried()
+        choice = self.policy.propose(step, decision, MappingProxyType(node.bindings), tried,
+                                     self.policy_rng)
+        if decision.kind == "discrete" and choice is not None:
+            # A policy bug would silently corrupt EXPAND-TEST's count of untried choices.
+            if choice not in decision.choices:
+                raise ValueError(f"policy {self.policy.name!r} proposed {choice!r}, "
+                                 f"not one of {decision.choices!r} for {step}")
+            if choice in tried:
+                raise ValueError(f"policy {self.policy.name!r} proposed {choice!r} again for {step}")
+        return choice
+
+    def _run(self, step: Step, bindings: dict[str, Any], choice: Any, state: Any) -> Outcome:
+        missing = [n for n in step_inputs(step) if is_placeholder(n) and n not in bindings]
+        if missing:  # the stream plan is out of order: report it, never call the stream
+            return Outcome(ok=False, deterministic=True, failure=Failure(
+                step.name, "unbound-input", describe_inputs(step, bindings),
+                f"no value yet for {' '.join(missing)}"))
+        try:
+            outcome = self.runner.run(step, MappingProxyType(bindings), choice, state,
+                                      derive_rng(self._runner_rng))
+        except Exception as exc:  # the contract says runners do not raise; survive if one does
+            return Outcome(ok=False, failure=Failure(
+                step.name, "exception", describe_inputs(step, bindings),
+                f"{type(exc).__name__}: {exc}"))
+        return outcome
+
+    def _check(self, step: Step, outcome: Outcome, bindings: dict[str, Any]) -> Failure | None:
+        """The failure this outcome stands for, or None when the step really succeeded."""
+        if not outcome.ok:
+            f = outcome.failure
+            if f is None:
+                return Failure(step.name, "failed", describe_inputs(step, bindings))
+            if not f.step or not f.inputs:  # every record names its stream and inputs
+                f = replace(f, step=f.step or step.name,
+                            inputs=f.inputs or describe_inputs(step, bindings))
+            return f
+        missing = [o for o in step_outputs(step) if o not in outcome.outputs]
+        if missing:
+            return Failure(step.name, "missing-output", describe_inputs(step, bindings),
+                           f"the step bound nothing to {' '.join(missing)}")
+        return None
+

@@ -1,0 +1,165 @@
+"""EXTENDED-TREE-SEARCH (paper alg. 4): the loop, the extended root, termination, the result."""
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Iterator, Literal
+
+import numpy as np
+
+from treetamp.search.config import SearchConfig
+from treetamp.search.expand import Expander
+from treetamp.search.failures import FailureLog
+from treetamp.search.interfaces import Failure, Policy, StepRunner
+from treetamp.search.nodes import Node
+from treetamp.search.plan import PlanStep, best_success, extract_plan, mark_plan_path
+from treetamp.search.tree import backup, child_select, expand_test
+from treetamp.search.ucb import select_ucb
+from treetamp.skeleton.types import Skeleton
+
+StopReason = Literal["solved", "time", "exhausted", "max-iterations"]
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """What a search found, and what it cost.
+
+    `plan` holds (action, argument values): placeholders resolved through `bindings`, real
+    objects as their names. `stop_reason`: "solved" (first plan, when the config stops
+    there), "time" (budget spent), "exhausted" (every branch dead and no skeleton left: no
+    plan exists within the caps), "max-iterations".
+    """
+
+    solved: bool
+    plan: list[PlanStep]
+    bindings: dict[str, Any]
+    skeleton: Skeleton | None
+    iterations: int
+    nodes: int
+    skeletons_opened: int
+    failures: Counter[tuple[str, str]]
+    failure_records: list[Failure]
+    time_s: float
+    stop_reason: StopReason
+    value: float                        # reward of the returned plan, else the root's value
+    policy: str
+    root: Node = field(repr=False)
+
+
+def _wants_new_branch(root: Node, visits: int, k: float) -> bool:
+    """Open the next skeleton when there is none, none is alive, or visits > k * n**2."""
+    n = len(root.children)
+    return n == 0 or not any(c.alive for c in root.children) or visits > k * n * n
+
+
+def _descend(node: Node, ex: Expander, config: SearchConfig, path: list[Node]) -> Node | None:
+    """One descent below the root: visit, expand or select, until a terminal (returned).
+
+    None when the descent got stuck at a node that can neither expand nor select (a policy
+    that declined, a decision without choices); the backup then marks that node dead.
+    """
+    while True:
+        node.visits += 1
+        path.append(node)
+        if node.is_terminal:
+            return node
+        nxt: Node | None = None
+        if expand_test(node, config):
+            nxt = ex.new_child(node)
+        if nxt is None:
+            nxt = child_select(node, config)
+        if nxt is None:
+            return None
+        node = nxt
+
+
+class _Skeletons:
+    """The lazy skeleton source: pulled one at a time, cheapest first as the caller orders them."""
+
+    def __init__(self, skeletons: Iterable[Skeleton]) -> None:
+        self._it: Iterator[Skeleton] = iter(skeletons)
+        self.more = True
+
+    def next(self) -> Skeleton | None:
+        if not self.more:
+            return None
+        sk = next(self._it, None)
+        if sk is None:
+            self.more = False
+        return sk
+
+
+def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
+           rng: np.random.Generator, config: SearchConfig = SearchConfig(),
+           time_limit: float = 60.0, clock: Callable[[], float] = time.monotonic) -> SearchResult:
+    """Bind one of `skeletons` by the extended Monte-Carlo tree search.
+
+    Only `rng` is drawn from (the same seed and runner give the same tree); only `clock`
+    measures time. The budget is checked between iterations: an iteration that has begun
+    runs to its terminal.
+    """
+    start = clock()
+    failures = FailureLog(config.max_failure_records)
+    ex = Expander(runner, policy, rng, config, failures)
+    root = ex.make_root()
+    source = _Skeletons(skeletons)
+    successes: list[Node] = []
+    iterations = 0
+    stop: StopReason = "time"
+    limit = math.inf if time_limit is None else time_limit
+
+    while True:
+        if config.max_iterations is not None and iterations >= config.max_iterations:
+            stop = "max-iterations"
+            break
+        if clock() - start >= limit:
+            stop = "time"
+            break
+        branch: Node | None = None
+        if source.more and _wants_new_branch(root, root.visits + 1, config.skeleton_widening):
+            skeleton = source.next()
+            if skeleton is not None:
+                branch = ex.open_branch(root, skeleton)
+        if branch is None:
+            alive = root.alive_children()
+            if not alive:
+                stop = "exhausted"
+                break
+            branch = select_ucb(alive, root.visits + 1, config.root_ucb_c)
+        root.visits += 1
+        iterations += 1
+        path = [root]
+        terminal = _descend(branch, ex, config, path)
+        backup(path, config)
+        root.value = max(c.value for c in root.children)
+        root.alive = source.more or any(c.alive for c in root.children)
+        if terminal is not None and terminal.success:
+            successes.append(terminal)
+            if config.stop_at_first_plan:
+                stop = "solved"
+                break
+        if not root.alive:
+            stop = "exhausted"
+            break
+
+    best = best_success(successes)
+    if best is not None:
+        mark_plan_path(best)
+    return SearchResult(
+        solved=best is not None,
+        plan=extract_plan(best) if best is not None else [],
+        bindings=dict(best.bindings) if best is not None else {},
+        skeleton=best.branch.skeleton if best is not None and best.branch else None,
+        iterations=iterations,
+        nodes=ex.nodes,
+        skeletons_opened=len(root.children),
+        failures=Counter(failures.counts),
+        failure_records=failures.records,
+        time_s=clock() - start,
+        stop_reason=stop,
+        value=best.value if best is not None else root.value,
+        policy=getattr(policy, "name", type(policy).__name__),
+        root=root,
+    )

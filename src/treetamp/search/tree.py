@@ -1,0 +1,84 @@
+"""EXPAND-TEST (alg. 1), CHILD-SELECT (alg. 2) and the backup (eq. 4) with dead-node pruning."""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from treetamp.search.config import SearchConfig
+from treetamp.search.nodes import Node
+from treetamp.search.ucb import select_ucb
+
+
+def widening_allows(children: int, visits: int, k: float) -> bool:
+    """Progressive widening: room for another child while children < sqrt(visits / k)."""
+    return children < math.sqrt(visits / k)
+
+
+def can_expand(node: Node, config: SearchConfig) -> bool:
+    """Could this node ever add another child? (Whether it should now is `expand_test`.)"""
+    seg = node.segment
+    if seg is None:
+        return False  # root and skeleton nodes are handled by the search loop; terminals never
+    if node.exhausted:
+        return False  # the policy declined to propose more, or a retry would repeat itself
+    n = len(node.children)
+    if seg.kind == "transition":
+        return n < config.max_transition_tries
+    assert seg.decision is not None
+    if seg.decision.kind == "discrete":
+        # One child per choice, so "some choice untried" is a count.
+        return n < len(seg.decision.choices)
+    cap = config.max_continuous_children
+    return cap is None or n < cap
+
+
+def expand_test(node: Node, config: SearchConfig) -> bool:
+    """Alg. 1: should this visit add a child (True) or select an existing one (False)?"""
+    if not can_expand(node, config):
+        return False
+    seg = node.segment
+    assert seg is not None
+    no_alive_child = not any(c.alive for c in node.children)
+    if seg.kind == "transition":
+        # Retry the randomised computation only when what it produced led nowhere.
+        return no_alive_child
+    assert seg.decision is not None
+    if seg.decision.kind == "discrete":
+        return True
+    return no_alive_child or widening_allows(len(node.children), node.visits, config.widening_k)
+
+
+def least_visited(children: Sequence[Node]) -> Node:
+    """The least-visited child; ties go to the earliest one."""
+    return min(children, key=lambda c: c.visits)
+
+
+def child_select(node: Node, config: SearchConfig) -> Node | None:
+    """Alg. 2: UCB1 among alive children at a decision node, least-visited alive elsewhere.
+
+    Dead children are never candidates. None when no child is alive.
+    """
+    alive = node.alive_children()
+    if not alive:
+        return None
+    if node.kind == "decision":
+        return select_ucb(alive, node.visits, config.ucb_c)
+    return least_visited(alive)
+
+
+def refresh(node: Node, config: SearchConfig) -> None:
+    """Recompute one non-root node from its children: max backup (eq. 4) and liveness."""
+    if node.is_terminal:
+        node.value = node.reward if node.reward is not None else 0.0
+        node.alive = False  # a terminal has nothing more to give, success or not
+        return
+    if node.children:
+        node.value = max(c.value for c in node.children)
+    node.alive = can_expand(node, config) or any(c.alive for c in node.children)
+
+
+def backup(path: Sequence[Node], config: SearchConfig) -> None:
+    """Back the iteration's reward up its path, deepest first (only these nodes changed)."""
+    for node in reversed(path):
+        if node.kind != "root":
+            refresh(node, config)
