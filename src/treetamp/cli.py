@@ -108,6 +108,52 @@ def skeleton_json(s) -> dict:
             "operators": ops}
 
 
+def cmd_solve(args) -> int:
+    from treetamp.planner import solve
+
+    if args.time_limit <= 0:
+        raise InputError("--time-limit must be positive", "<command line>")
+    result = solve(args.scene, policy=args.policy, seed=args.seed, time_limit=args.time_limit,
+                   k=args.k, keep_tree=bool(args.tree))
+    if args.tree:
+        Path(args.tree).write_text(json.dumps(result.tree, indent=1))
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+    else:
+        t = result.time_s
+        if result.solved:
+            print(f"{result.scene}: solved in {t['total']:.2f} s (load {t['load']:.2f}, skeletons "
+                  f"{t['skeleton']:.2f}, search {t['search']:.2f}); "
+                  f"{'validated by replay' if result.validated else 'NOT validated: ' + '; '.join(result.problems)}")
+            for step in result.plan:
+                print(f"  ({step['name']} {' '.join(map(_short, step['args']))})")
+        else:
+            print(f"{result.scene}: no plan in {t['total']:.2f} s ({result.stop_reason})")
+        st = result.stats
+        print(f"  {st['iterations']} iterations, {st['nodes']} nodes, {st['skeletons_opened']}/"
+              f"{st['skeletons']} skeletons opened, {st['ik_calls']} IK calls")
+        for stream, reasons in result.failure.items():
+            print(f"  failed {stream}: " + ", ".join(f"{r} x{n}" for r, n in reasons.items()))
+    return 0 if result.solved else 1
+
+
+def _short(v) -> str:
+    return v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
+
+
+def cmd_generate(args) -> int:
+    from treetamp.world.generate import FAMILIES, generate_scenes, write_scenes
+
+    if args.family not in FAMILIES:
+        raise InputError(f"unknown family {args.family!r}; expected one of {', '.join(FAMILIES)}",
+                         "<command line>")
+    if args.count < 1:
+        raise InputError("--count must be at least 1", "<command line>")
+    paths = write_scenes(generate_scenes(args.family, args.count, args.seed), args.out)
+    print(f"wrote {len(paths)} scene(s) to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="treetamp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -122,6 +168,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--builtin", metavar="NAME", help="use a shipped task instead of files: pick")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_skeletons)
+
+    p = sub.add_parser("solve", help="plan a pick for a scene (built-in name or YAML file)")
+    p.add_argument("scene")
+    p.add_argument("--policy", default="random", help="random (default) or learned")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
+    p.add_argument("-k", type=int, default=10, help="skeletons to generate (default 10)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--tree", metavar="FILE", help="write the final search tree as JSON")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("generate", help="write random scenes of a family")
+    p.add_argument("family")
+    p.add_argument("--count", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_generate)
     return parser
 
 

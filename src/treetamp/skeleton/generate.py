@@ -52,18 +52,21 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
         builder = SkeletonBuilder(domain, streams, problem, opt)
         found: list[Skeleton] = []
         rejected: Counter = Counter()
-        for plan in result.plans:
+        last_new = -1
+        for i, plan in enumerate(result.plans):
             actions = [tuple(names.reverse(x) for x in a) for a in plan.actions]
             out = builder.build(actions, plan.cost, len(found))
             if isinstance(out, Rejected):
                 rejected[out.reason] += 1
             else:
                 found.append(out)
+                last_new = i
                 if len(found) == k:
                     break
-        # Past the loopless plans, K* only returns loops of them: a doubling that adds no
-        # new skeleton is taken as the space being exhausted.
-        stalled = report.planner_calls > 1 and len(found) == len(report.skeletons)
+        # Past the loopless plans, K* only returns loops of them. Plans come cheapest first,
+        # so when the second half of the answer added no skeleton, asking for twice as many
+        # would not either: take the space as exhausted.
+        stalled = len(result.plans) >= 2 * (last_new + 1)
         report.skeletons, report.rejected = found, rejected
         report.plans_seen = len(result.plans)
         report.exhausted = result.exhausted or stalled

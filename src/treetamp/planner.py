@@ -1,0 +1,252 @@
+"""Wires a scene, the pick stream map and a policy into the search: `solve(scene) -> SolveResult`.
+
+The only module that knows both the symbolic side (lang, skeleton, search) and the
+physical side (world, streams). A new robot or task is a new runner here, not a change
+to the search.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from treetamp.lang.pddl import load_domain, parse_problem
+from treetamp.lang.streams import load_streams
+from treetamp.search.config import SearchConfig
+from treetamp.search.interfaces import Decision, Failure, Outcome
+from treetamp.skeleton.types import ActionStep, Step, StreamStep
+
+DATA = Path(__file__).parent / "data"
+POLICIES = ("random", "learned")
+# Streams whose output is a function of their inputs: retrying them can only repeat a failure.
+DETERMINISTIC = {"sample-grasp-direction", "sample-grasp"}
+
+
+def scene_problem_text(spec, placing: bool) -> str:
+    """The pick problem of a scene: boxes at their initial poses, the robot at q0."""
+    objects = ["q0"] + [t.name for t in spec.tables]
+    facts = ["(BaseConf q0)", "(AtBase q0)", "(HandEmpty)", "(CanMove)", "(= (ManipCost) 1)"]
+    facts += [f"(Surface {t.name})" for t in spec.tables]
+    for b in spec.boxes:
+        objects += [b.name, f"p-{b.name}"]
+        facts += [f"(Graspable {b.name})", f"(Pose {b.name} p-{b.name})",
+                  f"(AtPose {b.name} p-{b.name})", f"(Supported {b.name} p-{b.name} {b.on})"]
+        if placing:
+            facts += [f"(Placeable {b.name} {t.name})" for t in spec.tables]
+    return (f"(define (problem {spec.name})\n  (:domain pick)\n  (:objects {' '.join(objects)})\n"
+            f"  (:init {' '.join(facts)})\n  (:goal {spec.goal})\n  (:metric minimize (total-cost)))\n")
+
+
+class PickRunner:
+    """The StepRunner of the pick domain: each operator mapped onto a stream or a world update."""
+
+    def __init__(self, world, streams, constants: Mapping[str, Any]):
+        self.world, self.streams, self.constants = world, streams, dict(constants)
+        from treetamp.streams.pick import DIRECTIONS
+
+        self._directions = Decision("discrete", tuple(DIRECTIONS))
+        self._base = Decision("continuous", dim=3)
+        self._root = world.save()
+
+    def root_state(self) -> Any:
+        return self._root
+
+    def decision(self, step: Step) -> Decision | None:
+        if isinstance(step, StreamStep):
+            if step.stream == "sample-grasp-direction":
+                return self._directions
+            if step.stream == "sample-base-position":
+                return self._base
+        return None
+
+    def run(self, step: Step, bindings: Mapping[str, Any], choice: Any, state: Any,
+            rng: np.random.Generator) -> Outcome:
+        from treetamp.streams.pick import StreamFailure
+
+        names = step.inputs if isinstance(step, StreamStep) else step.args
+        args = [bindings[n] if n in bindings else self.constants.get(n, n) for n in names]
+        self.world.restore(state)
+        try:
+            value, cost = self._dispatch(step, args, choice, rng)
+        except Exception as exc:       # noqa: BLE001 - one broken call is that step's failure
+            value, cost = StreamFailure(step.name, "error", f"{type(exc).__name__}: {exc}"), 0.0
+        if isinstance(value, StreamFailure):
+            return Outcome(False, failure=Failure(step.name, value.reason, tuple(names), value.detail))
+        outputs = dict(zip(step.outputs, (value,))) if isinstance(step, StreamStep) and step.outputs else {}
+        return Outcome(True, outputs, self.world.save(), cost,
+                       deterministic=step.name in DETERMINISTIC)
+
+    def _dispatch(self, step: Step, args: list, choice: Any, rng: np.random.Generator):
+        s, w = self.streams, self.world
+        if isinstance(step, ActionStep):
+            if step.action == "move-free-base":
+                w.apply_base(args[1])
+            elif step.action == "pick":
+                obj, _, grasp, _, arm, _ = args
+                w.apply_arm(arm)
+                w.attach(obj, grasp)
+            elif step.action == "place":
+                obj, _, _, _, arm, _ = args
+                w.apply_arm(arm)
+                w.detach(obj)
+            else:
+                raise ValueError(f"no world update for action {step.action!r}")
+            return None, 0.0
+        name = step.stream
+        if name == "sample-grasp-direction":
+            return s.grasp_direction(args[0], choice), 0.0
+        if name == "sample-grasp":
+            return s.grasp(args[0], args[1]), 0.0
+        if name == "sample-base-position":
+            obj, _pose, _d, grasp = args
+            return s.base_position(obj, grasp, np.asarray(choice, dtype=float)), 0.0
+        if name == "plan-free-motion":
+            traj = s.plan_free_motion(args[0], args[1], rng)
+            return traj, getattr(traj, "length", 0.0)
+        if name == "inverse-kinematics":
+            obj, _pose, grasp, q = args
+            return s.inverse_kinematics(obj, grasp, q, rng), 0.0
+        if name == "move-free-arm":
+            _obj, _pose, _grasp, q, arm = args
+            traj = s.plan_arm_motion(q, arm, rng)
+            return traj, getattr(traj, "length", 0.0)
+        raise ValueError(f"no stream bound to {name!r}")
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    scene: str
+    policy: str
+    seed: int
+    solved: bool
+    validated: bool
+    plan: list[dict]
+    time_s: dict[str, float]
+    stats: dict[str, int]
+    failure: dict[str, dict[str, int]]
+    stop_reason: str
+    problems: list[str] = field(default_factory=list)
+    tree: dict | None = field(default=None, repr=False)
+
+    def to_json(self) -> dict:
+        out = {"scene": self.scene, "policy": self.policy, "seed": self.seed, "solved": self.solved,
+               "validated": self.validated, "plan": self.plan, "time_s": self.time_s,
+               "stats": self.stats, "stop_reason": self.stop_reason}
+        if not self.solved or self.failure:
+            out["failure"] = self.failure
+        if self.problems:
+            out["validation_problems"] = self.problems
+        return out
+
+
+def _value_json(v: Any) -> Any:
+    from treetamp.streams.pick import ArmConf, ArmTraj, BaseConf, BaseTraj, Grasp
+
+    if isinstance(v, BaseConf):
+        return {"base": [round(x, 4) for x in v.as_tuple()]}
+    if isinstance(v, Grasp):
+        return {"grasp": str(v.direction), "approach": v.approach}
+    if isinstance(v, ArmConf):
+        return {"arm": [round(x, 4) for x in v.joints]}
+    if isinstance(v, BaseTraj):
+        return {"base_path": len(v.waypoints), "length": round(v.length, 4)}
+    if isinstance(v, ArmTraj):
+        return {"arm_path": len(v.path), "length": round(v.length, 4)}
+    return str(v)
+
+
+def _segments(plan) -> list:
+    """The replayable motions of a plan, in order, for world.validate."""
+    segs: list = []
+    for action, args in plan:
+        if action.action == "move-free-base":
+            segs.append(args[2])
+        elif action.action == "pick":
+            segs.append(args[5])
+            segs.append(("attach", args[0], args[2]))
+        elif action.action == "place":
+            segs.append(args[5])
+            segs.append(("detach", args[0]))
+    return segs
+
+
+def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0, k: int = 10,
+          config: SearchConfig | None = None, validate: bool = True, keep_tree: bool = False
+          ) -> SolveResult:
+    """Plan a scene end to end: load, skeletons, tree search, replay check.
+
+    `scene` is a built-in name, a scenario file path, or a SceneSpec.
+    """
+    from treetamp.search.mcts import search
+    from treetamp.search.export import tree_to_dict
+    from treetamp.skeleton.generate import generate_skeletons
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.scenario import load_scenario
+    from treetamp.world.sim import World
+
+    t0 = time.perf_counter()
+    spec = load_scenario(scene) if isinstance(scene, (str, Path)) else scene
+    search_policy = make_policy(policy)
+    world = World(spec)
+    try:
+        streams = PickStreams(world)
+        t_load = time.perf_counter()
+        domain = load_domain(DATA / "pick_domain.pddl")
+        sfile = load_streams(DATA / "pick_stream.pddl", domain)
+        placing = hasattr(streams, "place_pose")
+        problem = parse_problem(scene_problem_text(spec, placing), domain, f"{spec.name} (goal)", sfile)
+        report = generate_skeletons(domain, sfile, problem, k=k)
+        t_skel = time.perf_counter()
+        constants = {"q0": _base_conf(spec.robot_base)}
+        runner = PickRunner(world, streams, constants)
+        rng = np.random.default_rng(seed)
+        remaining = max(0.0, time_limit - (t_skel - t0))
+        result = search(report.skeletons, runner, search_policy, rng, config or SearchConfig(),
+                        time_limit=remaining)
+        t_search = time.perf_counter()
+        counters = world.counters
+    finally:
+        world.close()
+    validated, problems = False, []
+    if result.solved and validate:
+        from treetamp.world.validate import validate_plan
+
+        rep = validate_plan(spec, _segments(result.plan))
+        validated, problems = rep.ok, list(rep.problems)
+    t_end = time.perf_counter()
+    failure: dict[str, dict[str, int]] = {}
+    for (stream, reason), n in sorted(result.failures.items()):
+        failure.setdefault(stream, {})[reason] = n
+    plan = [{"name": a.action, "args": [_value_json(v) for v in args]} for a, args in result.plan]
+    return SolveResult(
+        scene=spec.name, policy=search_policy.name, seed=seed, solved=result.solved,
+        validated=validated, plan=plan,
+        time_s={"total": round(t_search - t0, 4), "load": round(t_load - t0, 4),
+                "skeleton": round(t_skel - t_load, 4), "search": round(t_search - t_skel, 4),
+                "validate": round(t_end - t_search, 4)},
+        stats={"iterations": result.iterations, "nodes": result.nodes,
+               "skeletons": len(report.skeletons), "skeletons_opened": result.skeletons_opened,
+               "ik_calls": counters.ik_calls, "collision_checks": counters.collision_checks},
+        failure=failure, stop_reason=result.stop_reason, problems=problems,
+        tree=tree_to_dict(result) if keep_tree else None)
+
+
+def _base_conf(base):
+    from treetamp.streams.pick import BaseConf
+
+    return BaseConf(*map(float, base))
+
+
+def make_policy(name: str):
+    from treetamp.errors import InputError
+    from treetamp.search.policies import RandomPolicy
+
+    if name == "random":
+        return RandomPolicy()
+    if name == "learned":
+        raise InputError("the learned policy needs trained models, which are not shipped yet; "
+                         "use --policy random", "<command line>")
+    raise InputError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}", "<command line>")
