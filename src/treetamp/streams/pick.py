@@ -1,0 +1,320 @@
+"""The pick-domain streams of DESIGN §6, bound to one World.
+
+Every method returns a value or a typed StreamFailure (never raises for a geometric
+outcome), counts its call in world.counters, and takes randomness only from the
+generator it is given. Outcomes come from real pybullet checks in the world.
+The world's logical state is never changed here (the search applies actions), and
+the simulator is put back at that state after every call.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pybullet as p
+
+from treetamp.streams import grasps as G
+from treetamp.world import robot as R
+from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut
+from treetamp.world.sim import World, base_matrix, pose_matrix
+from treetamp.world.types import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
+                                  StreamFailure, angle_diff, base_distance, joint_distance)
+
+__all__ = ["DIRECTIONS", "ArmConf", "ArmTraj", "BaseConf", "BaseTraj", "Direction", "Grasp",
+           "PickStreams", "StreamFailure"]
+
+POS_TOL = 0.005                      # m: the grasp pose must be reached this closely
+ROT_TOL = math.radians(2.0)
+REACH = 0.85                         # m: shoulder to tool point, comfortable (max ~1.02)
+MAX_REACH = 1.02                     # m: no joint values reach farther
+RING_MIN = 0.30                      # m: closer than this the arm folds onto the base
+SIDE_SPREAD = math.radians(70)       # base angle around a side face's normal
+YAW_SPREAD = 0.35                    # rad: base yaw around "facing the target"
+BASE_RES = np.array([0.02, 0.02, 0.05])
+ARM_RES = np.full(7, 0.05)
+IK_RESTARTS = 12
+
+
+def _stream(name: str):
+    """Count the call; turn an unexpected exception into a typed failure, not a crash."""
+    def wrap(fn):
+        @functools.wraps(fn)
+        def inner(self: "PickStreams", *args, **kwargs):
+            self.world.counters.count(name)
+            try:
+                return fn(self, *args, **kwargs)
+            except Exception as exc:           # noqa: BLE001 - the search must survive any bug here
+                return StreamFailure(name, "error", f"{type(exc).__name__}: {exc}")
+            finally:
+                self.world.sync()
+        return inner
+    return wrap
+
+
+def _base_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    d[2] = angle_diff(b[2], a[2])
+    return d
+
+
+def _wrap(yaw: float) -> float:
+    return angle_diff(yaw, 0.0)
+
+
+class PickStreams:
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.cc = world.collision
+
+    # ------------------------------------------------------------ helpers
+    def _obj_size(self, obj: str):
+        if self.world.kinds.get(obj) != "box":
+            raise KeyError(f"{obj!r} is not a movable box")
+        return self.world.sizes[obj]
+
+    def grasp_matrix(self, obj: str, grasp: Grasp) -> np.ndarray:
+        """World pose of the tool point at the grasp."""
+        return self.world.object_matrix(obj) @ pose_matrix(*grasp.pose)
+
+    @staticmethod
+    def pregrasp_matrix(tcp: np.ndarray, approach: float) -> np.ndarray:
+        back = np.eye(4)
+        back[2, 3] = -approach
+        return tcp @ back
+
+    def shoulder_xy(self, base) -> tuple[float, float]:
+        x, y, yaw = base
+        mx, my = R.MOUNT_XY
+        return (x + math.cos(yaw) * mx - math.sin(yaw) * my, y + math.sin(yaw) * mx + math.cos(yaw) * my)
+
+    # ------------------------------------------------------------ sample-grasp-direction
+    @_stream("sample-grasp-direction")
+    def grasp_direction(self, obj: str, direction) -> Direction | StreamFailure:
+        """The policy's direction, if the box's shape allows it at all (cheap)."""
+        try:
+            d = Direction(str(direction))
+        except ValueError:
+            return StreamFailure("sample-grasp-direction", "grasp-infeasible",
+                                 f"unknown direction {direction!r} (one of {', '.join(map(str, DIRECTIONS))})")
+        why = G.infeasible_reason(d, self._obj_size(obj))
+        if why:
+            return StreamFailure("sample-grasp-direction", "grasp-infeasible", f"{obj} {d}: {why}")
+        return d
+
+    # ------------------------------------------------------------ sample-grasp
+    @_stream("sample-grasp")
+    def grasp(self, obj: str, direction) -> Grasp | StreamFailure:
+        """The grasp for a direction, if a free-floating hand fits there and at its pre-grasp."""
+        d = Direction(str(direction))
+        size = self._obj_size(obj)
+        failure = StreamFailure("sample-grasp", "grasp-infeasible", f"{obj} {d}: {G.infeasible_reason(d, size)}")
+        for choice in range(len(G.finger_axes(d, size))):     # from the top: either finger axis
+            g = G.make_grasp(obj, d, size, choice)
+            tcp = self.grasp_matrix(obj, g)
+            hit = self.cc.gripper_check(tcp, ignore=(obj,))
+            if hit:
+                failure = StreamFailure("sample-grasp", "grasp-infeasible", f"hand at the {d} grasp of {obj} hits {hit}")
+                continue
+            hit = self.cc.gripper_check(self.pregrasp_matrix(tcp, g.approach))
+            if hit:
+                failure = StreamFailure("sample-grasp", "grasp-infeasible",
+                                        f"hand at the {d} pre-grasp of {obj} hits {hit}")
+                continue
+            return g
+        return failure
+
+    # ------------------------------------------------------------ sample-base-position
+    def ring(self, obj: str, grasp: Grasp) -> tuple[float, float, float, float] | None:
+        """(r_min, r_max, centre angle, angle spread) of shoulder positions around the tool
+        point at the grasp, or None when no base height lets the arm reach it."""
+        tcp = self.grasp_matrix(obj, grasp)
+        dz = tcp[2, 3] - R.SHOULDER_Z
+        if abs(dz) >= REACH:
+            return None
+        r_max = math.sqrt(REACH ** 2 - dz ** 2)
+        if r_max <= RING_MIN:
+            return None
+        if grasp.direction is Direction.PZ:
+            return RING_MIN, r_max, 0.0, math.pi
+        n = -tcp[:3, 2]                          # horizontal face normal in the world
+        return RING_MIN, r_max, math.atan2(n[1], n[0]), SIDE_SPREAD
+
+    def base_from_seed(self, obj: str, grasp: Grasp, seed) -> BaseConf | None:
+        ring = self.ring(obj, grasp)
+        if ring is None:
+            return None
+        s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
+        r_min, r_max, centre, spread = ring
+        r = r_min + s[0] * (r_max - r_min)
+        theta = centre + (2 * s[1] - 1) * spread
+        tcp = self.grasp_matrix(obj, grasp)
+        sx, sy = tcp[0, 3] + r * math.cos(theta), tcp[1, 3] + r * math.sin(theta)
+        yaw = _wrap(theta + math.pi + (2 * s[2] - 1) * YAW_SPREAD)   # the arm faces the target
+        mx, my = R.MOUNT_XY
+        x = sx - (math.cos(yaw) * mx - math.sin(yaw) * my)
+        y = sy - (math.sin(yaw) * mx + math.cos(yaw) * my)
+        return BaseConf(round(x, 6), round(y, 6), round(yaw, 6))
+
+    @_stream("sample-base-position")
+    def base_position(self, obj: str, grasp: Grasp, seed) -> BaseConf | StreamFailure:
+        """Map a seed in [0,1]^3 to (radius, angle, yaw) in the reachable ring; reject collisions."""
+        q = self.base_from_seed(obj, grasp, seed)
+        if q is None:
+            return StreamFailure("sample-base-position", "out-of-reach",
+                                 f"tool point of {grasp} is out of the arm's height range")
+        hit = self.cc.base_check(q.as_tuple())
+        if hit:
+            return StreamFailure("sample-base-position", "base-collision", f"base at {q} hits {hit}")
+        return q
+
+    # ------------------------------------------------------------ plan-free-motion
+    def _scene_bounds(self, *confs: BaseConf) -> tuple[np.ndarray, np.ndarray]:
+        xs, ys = [c.x for c in confs], [c.y for c in confs]
+        for name, kind in self.world.kinds.items():
+            if kind in ("table", "obstacle", "box"):
+                lo, hi = p.getAABB(self.world.bodies[name], physicsClientId=self.world.cid)
+                xs += [lo[0], hi[0]]
+                ys += [lo[1], hi[1]]
+        pad = 0.8
+        return (np.array([min(xs) - pad, min(ys) - pad, -math.pi]),
+                np.array([max(xs) + pad, max(ys) + pad, math.pi]))
+
+    @_stream("plan-free-motion")
+    def plan_free_motion(self, q_from: BaseConf, q_to: BaseConf, rng: np.random.Generator
+                         ) -> BaseTraj | StreamFailure:
+        """Base path on the floor with the arm as it is (tucked): straight if free, else RRT-Connect."""
+        arm = self.world.arm
+        for label, q in (("start", q_from), ("goal", q_to)):
+            hit = self.cc.check(q.as_tuple(), arm, self_check=False)
+            if hit:
+                return StreamFailure("plan-free-motion", "base-collision", f"{label} {q} hits {hit}")
+        a, b = np.array(q_from.as_tuple()), np.array(q_to.as_tuple())
+        free = lambda c: self.cc.check(tuple(c), arm, self_check=False) is None   # noqa: E731
+        if edge_free(a, b, free, _base_diff, BASE_RES):
+            path = [a, b]
+        else:
+            lo, hi = self._scene_bounds(q_from, q_to)
+            path = rrt_connect(a, b, lambda: rng.uniform(lo, hi), free, _base_diff, BASE_RES,
+                               step_size=10.0, rng=rng, max_iterations=600)
+            if path is None:
+                return StreamFailure("plan-free-motion", "motion-failed",
+                                     f"RRT-Connect gave up between {q_from} and {q_to}")
+            path = shortcut(path, free, _base_diff, BASE_RES, rng)
+        confs = tuple(BaseConf(float(c[0]), float(c[1]), _wrap(float(c[2]))) for c in path)
+        confs = (q_from,) + confs[1:-1] + (q_to,)
+        length = sum(base_distance(u, v) for u, v in zip(confs, confs[1:]))
+        return BaseTraj(confs, length)
+
+    # ------------------------------------------------------------ inverse-kinematics
+    def _verify(self, target: np.ndarray) -> bool:
+        """The simulator's own FK at the current joints reaches the target pose."""
+        sim = self.world.tcp_pose_sim()
+        pos = float(np.linalg.norm(sim[:3, 3] - target[:3, 3]))
+        cos = (np.trace(sim[:3, :3].T @ target[:3, :3]) - 1) / 2
+        return pos <= POS_TOL and math.acos(max(-1.0, min(1.0, cos))) <= ROT_TOL
+
+    @_stream("inverse-kinematics")
+    def inverse_kinematics(self, obj: str, grasp: Grasp, q: BaseConf, rng: np.random.Generator
+                           ) -> ArmConf | StreamFailure:
+        """Grasp and pre-grasp joints: within limits, pose verified, collision-free (the target
+        is ignored at the grasp and along the approach), and a free straight approach."""
+        w = self.world
+        w.counters.ik_calls += 1
+        base = q.as_tuple()
+        tcp = self.grasp_matrix(obj, grasp)
+        pre = self.pregrasp_matrix(tcp, grasp.approach)
+        sx, sy = self.shoulder_xy(base)
+        dist = math.dist((sx, sy, R.SHOULDER_Z), tuple(tcp[:3, 3]))
+        if dist > MAX_REACH:
+            return StreamFailure("inverse-kinematics", "out-of-reach",
+                                 f"{grasp} is {dist:.2f} m from the shoulder (max {MAX_REACH} m)")
+        inv_base = np.linalg.inv(base_matrix(base))
+        t_grasp, t_pre = inv_base @ tcp, inv_base @ pre
+        ik = w.ik
+        solved = 0
+        hits: dict[str, int] = {}
+        before = ik.solves
+        try:
+            for seed in ik.seeds(rng, first=(R.READY, w.arm), restarts=IK_RESTARTS):
+                res = ik.solve_once(t_grasp, seed)
+                if res is None:
+                    continue
+                solved += 1
+                hit = self.cc.check(base, res.q, ignore=(obj,), fingers=R.FINGER_OPEN)
+                if hit is None and not self._verify(tcp):
+                    hit = "pose check (pybullet FK disagrees)"
+                if hit:
+                    hits[hit] = hits.get(hit, 0) + 1
+                    continue
+                pre_res = ik.solve_once(t_pre, res.q)
+                if pre_res is None:
+                    hits["no pre-grasp near the grasp"] = hits.get("no pre-grasp near the grasp", 0) + 1
+                    continue
+                hit = self.cc.check(base, pre_res.q, fingers=R.FINGER_OPEN)
+                if hit is None and not self._verify(pre):
+                    hit = "pre-grasp pose check"
+                if hit is None:
+                    free = lambda c: self.cc.check(base, tuple(c), ignore=(obj,), fingers=R.FINGER_OPEN) is None  # noqa: E731
+                    if not edge_free(np.array(pre_res.q), np.array(res.q), free, plain_diff, ARM_RES):
+                        hit = "approach path"
+                if hit:
+                    hits["pre-grasp: " + hit] = hits.get("pre-grasp: " + hit, 0) + 1
+                    continue
+                return ArmConf(res.q, pre_res.q)
+        finally:
+            w.counters.ik_solves += ik.solves - before
+        if not solved:
+            return StreamFailure("inverse-kinematics", "ik-unreachable",
+                                 f"no joint solution for {grasp} from {q} ({IK_RESTARTS + 2} starts)")
+        worst = max(hits, key=hits.get)
+        return StreamFailure("inverse-kinematics", "collision", f"{solved} solution(s), all in collision; "
+                             f"most often with {worst}")
+
+    # ------------------------------------------------------------ arm motion
+    @_stream("plan-arm-motion")
+    def plan_arm_motion(self, q: BaseConf, arm_conf: ArmConf, rng: np.random.Generator
+                        ) -> ArmTraj | StreamFailure:
+        """Current arm -> pre-grasp (straight if free, else RRT-Connect) -> grasp (straight)."""
+        base = q.as_tuple()
+        start = np.array(self.world.arm)
+        pre, goal = np.array(arm_conf.pregrasp), np.array(arm_conf.joints)
+        lo, hi = np.array(self.world.model.lower), np.array(self.world.model.upper)
+        free = lambda c: self.cc.check(base, tuple(c), fingers=R.FINGER_OPEN) is None   # noqa: E731
+        hit = self.cc.check(base, tuple(start), fingers=R.FINGER_OPEN)
+        if hit:
+            return StreamFailure("plan-arm-motion", "collision", f"start configuration hits {hit}")
+        if edge_free(start, pre, free, plain_diff, ARM_RES):
+            path = [start, pre]
+        else:
+            path = rrt_connect(start, pre, lambda: rng.uniform(lo, hi), free, plain_diff, ARM_RES,
+                               step_size=6.0, rng=rng, max_iterations=300)
+            if path is None:
+                return StreamFailure("plan-arm-motion", "motion-failed", "RRT-Connect gave up reaching the pre-grasp")
+            path = shortcut(path, free, plain_diff, ARM_RES, rng)
+        path = [tuple(float(v) for v in c) for c in path] + [tuple(arm_conf.joints)]
+        length = sum(joint_distance(a, b) for a, b in zip(path, path[1:]))
+        return ArmTraj(tuple(path), length)
+
+    # ------------------------------------------------------------ whole-chain probe
+    def direction_feasible(self, obj: str, direction, rng: np.random.Generator, bases: int = 12
+                           ) -> tuple[bool, StreamFailure | ArmConf]:
+        """Whether some base reaches a collision-free grasp from this direction (tests, labels)."""
+        d = self.grasp_direction(obj, direction)
+        if isinstance(d, StreamFailure):
+            return False, d
+        g = self.grasp(obj, d)
+        if isinstance(g, StreamFailure):
+            return False, g
+        last: StreamFailure | None = None
+        for _ in range(bases):
+            q = self.base_position(obj, g, rng.uniform(0, 1, 3))
+            if isinstance(q, StreamFailure):
+                last = q
+                continue
+            a = self.inverse_kinematics(obj, g, q, rng)
+            if isinstance(a, StreamFailure):
+                last = a
+                continue
+            return True, a
+        return False, last if last is not None else StreamFailure("sample-base-position", "out-of-reach", "no base tried")

@@ -1,0 +1,130 @@
+"""Geometric sanity of a scene: supports exist, nothing floats, sinks, overlaps or hangs off.
+
+Returns problems as (field path, message); scenario.py turns the path into a line and
+column. Shared by file loading and the generators so that a generated scene is valid by
+the same rules as a hand-written one.
+"""
+from __future__ import annotations
+
+import math
+
+from treetamp.world.geometry import Solid, penetration
+from treetamp.world.robot import BASE_SIZE
+from treetamp.world.scenario import SceneSpec
+
+TOL = 1e-3            # 1 mm: what rounding to mm in files may cost
+ROBOT_HEIGHT = 1.25   # the tucked arm stays below this, inside the footprint's outline
+
+Problem = tuple[tuple, str]
+
+
+def solids(spec: SceneSpec) -> dict[str, tuple[tuple, Solid]]:
+    """Every table, obstacle and box as a Solid, keyed by name, with its field path.
+
+    Items on unknown supports are skipped (reported separately)."""
+    out: dict[str, tuple[tuple, Solid]] = {}
+    for i, t in enumerate(spec.tables):
+        out[t.name] = (("tables", i), Solid(t.name, t.center[0], t.center[1], 0.0,
+                                           t.size[0] / 2, t.size[1] / 2, 0.0, t.size[2]))
+    for key, seq in (("obstacles", spec.obstacles), ("boxes", spec.boxes)):
+        for i, o in enumerate(seq):
+            try:
+                z0 = spec.support_top(o.on)
+            except (KeyError, RecursionError):
+                continue
+            out[o.name] = ((key, i), Solid(o.name, o.pose[0], o.pose[1], o.pose[2],
+                                           o.size[0] / 2, o.size[1] / 2, z0, z0 + o.size[2]))
+    return out
+
+
+def robot_solid(spec: SceneSpec) -> Solid:
+    x, y, yaw = spec.robot_base
+    return Solid("robot", x, y, yaw, BASE_SIZE[0] / 2, BASE_SIZE[1] / 2, 0.0, ROBOT_HEIGHT)
+
+
+def _support_problems(spec: SceneSpec) -> list[Problem]:
+    problems: list[Problem] = []
+    tables = {t.name for t in spec.tables}
+    obstacles = {o.name: o for o in spec.obstacles}
+    boxes = {b.name for b in spec.boxes}
+    seen: set[str] = set()
+    for key, seq in (("tables", spec.tables), ("obstacles", spec.obstacles), ("boxes", spec.boxes)):
+        for i, o in enumerate(seq):
+            if o.name == "floor":
+                problems.append(((key, i, "name"), "'floor' is reserved for the floor"))
+            elif o.name in seen:
+                problems.append(((key, i, "name"), f"duplicate name {o.name!r}"))
+            seen.add(o.name)
+    known = ["floor"] + sorted(tables) + sorted(obstacles)
+    for key, seq in (("obstacles", spec.obstacles), ("boxes", spec.boxes)):
+        for i, o in enumerate(seq):
+            if o.on in boxes:
+                problems.append(((key, i, "on"), f"{o.name} is on box {o.on!r}: boxes move, supports "
+                                 "must be the floor, a table or an obstacle"))
+            elif o.on != "floor" and o.on not in tables and o.on not in obstacles:
+                problems.append(((key, i, "on"), f"unknown support {o.on!r} for {o.name} "
+                                 f"(known: {', '.join(known)})"))
+            elif key == "obstacles":
+                chain, cur = {o.name}, o.on      # obstacles on obstacles must not form a loop
+                while cur in obstacles:
+                    if cur in chain:
+                        problems.append(((key, i, "on"), f"obstacle {o.name} supports itself through {cur}"))
+                        break
+                    chain.add(cur)
+                    cur = obstacles[cur].on
+    if spec.target not in boxes:
+        what = f"names unknown box {spec.target!r}" if spec.target else "must be (Holding BOX)"
+        problems.append((("goal",), f"goal {spec.goal!r} {what}"))
+    return problems
+
+
+def scene_problems(spec: SceneSpec, explicit_z: dict[tuple, float]) -> list[Problem]:
+    problems = _support_problems(spec)
+    if problems:
+        return problems          # heights are undefined without valid supports
+    sol = solids(spec)
+    for key, seq in (("obstacles", spec.obstacles), ("boxes", spec.boxes)):
+        for i, o in enumerate(seq):
+            top = spec.support_top(o.on)
+            z = explicit_z.get((key, i))
+            if z is not None and z > top + TOL:
+                problems.append(((key, i, "z"), f"{o.name} floats {z - top:.3f} m above {o.on} "
+                                 f"(its top is at {top:.3f} m)"))
+            elif z is not None and z < top - TOL:
+                problems.append(((key, i, "z"), f"{o.name} is sunk {top - z:.3f} m into {o.on} "
+                                 f"(its top is at {top:.3f} m)"))
+            if o.on == "floor":
+                continue
+            me = sol[o.name][1]
+            sup = sol[o.on][1]
+            if key == "obstacles" and o.on in sol and o.on not in {t.name for t in spec.tables}:
+                # A slab on a post may overhang (a shelf); its centre must be over the post.
+                if not sup.contains_xy(me.x, me.y, TOL):
+                    problems.append(((key, i, "pose"), f"{o.name} is off its support {o.on} "
+                                     "(its centre is not above it)"))
+                continue
+            off = [c for c in me.corners() if not sup.contains_xy(c[0], c[1], TOL)]
+            if off:
+                problems.append(((key, i, "pose"), f"{o.name} is off its support {o.on} "
+                                 f"(corner at ({off[0][0]:.3f}, {off[0][1]:.3f}) is outside it)"))
+    items = list(sol.items())
+    for a in range(len(items)):
+        for b in range(a + 1, len(items)):
+            (na, (pa, sa)), (nb, (pb, sb)) = items[a], items[b]
+            depth = penetration(sa, sb)
+            if depth > TOL:
+                later = pb if pb[0] != "tables" else pa
+                kind = {"tables": "table", "obstacles": "obstacle", "boxes": "box"}
+                problems.append(((*later, "pose" if later[0] != "tables" else "center"),
+                                 f"{kind[pa[0]]} {na} and {kind[pb[0]]} {nb} interpenetrate "
+                                 f"(by {depth:.3f} m)"))
+    robot = robot_solid(spec)
+    for name, (_, s) in sol.items():
+        depth = penetration(robot, s)
+        if depth > TOL:
+            problems.append((("robot", "base"), f"robot start is inside {name} (footprint "
+                             f"overlaps it by {depth:.3f} m)"))
+            break
+    if not all(math.isfinite(v) for v in spec.robot_base):
+        problems.append((("robot", "base"), "robot base must be finite"))
+    return problems

@@ -1,0 +1,90 @@
+"""Reliable arm IK: damped least squares on the numpy chain, with seeded random restarts.
+
+Why not pybullet.calculateInverseKinematics: at its defaults it misses by centimetres,
+and even with many iterations and restarts it solved ~75 % of reachable poses at ~8 ms
+each on this robot. This solver converges quadratically from a good seed, clamps to the
+joint limits every step, gives up early on a stalled attempt, and restarts from
+generator-drawn seeds. Callers (the IK stream) verify the result with pybullet FK and
+collision checks, and ask for more restarts when a solution collides.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterable, Iterator
+
+import numpy as np
+
+from treetamp.world.kinematics import ArmChain, rotation_error
+
+POS_TOL = 5e-4          # m: far below the 5 mm the streams promise
+ROT_TOL = np.radians(0.25)
+ROT_WEIGHT = 0.5        # m per rad: orientation errors count like 50 cm lever arms
+MAX_STEP = 0.8          # rad: tuned on random poses (0.25-0.8 tried; 0.8 fastest, same success)
+DAMPING = 1e-4
+
+
+@dataclass(frozen=True)
+class IKResult:
+    q: tuple[float, ...]
+    pos_err: float
+    rot_err: float
+    iterations: int
+
+
+class ArmIK:
+    def __init__(self, chain: ArmChain, lower, upper, margin: float = 1e-3) -> None:
+        self.chain = chain
+        self.lower = np.asarray(lower, dtype=float) + margin
+        self.upper = np.asarray(upper, dtype=float) - margin
+        self.iterations = 0        # totals, for counters and the benchmark
+        self.solves = 0
+
+    def solve_once(self, target: np.ndarray, q0, max_iter: int = 60) -> IKResult | None:
+        """One damped-least-squares descent from q0 to the 4x4 target (chain root frame)."""
+        self.solves += 1
+        q = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
+        p_t, r_t = target[:3, 3], target[:3, :3]
+        best = np.inf
+        stall = 0
+        eye = DAMPING * np.eye(6)
+        for it in range(max_iter):
+            tip, jac = self.chain.fk_jacobian(q)
+            ep = p_t - tip[:3, 3]
+            er = rotation_error(r_t, tip[:3, :3])
+            pe, re = float(np.sqrt(ep @ ep)), float(np.sqrt(er @ er))
+            if pe < POS_TOL and re < ROT_TOL:
+                self.iterations += it
+                return IKResult(tuple(float(v) for v in q), pe, re, it)
+            err = pe + ROT_WEIGHT * re
+            if err < 0.9 * best:
+                best, stall = err, 0
+            else:
+                stall += 1
+                if stall >= 8:       # stuck against a limit or in a local minimum: restart
+                    break
+            e = np.concatenate([ep, ROT_WEIGHT * er])
+            jac[3:] *= ROT_WEIGHT
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + eye, e)
+            n = float(np.sqrt(dq @ dq))
+            if n > MAX_STEP:
+                dq *= MAX_STEP / n
+            q = np.clip(q + dq, self.lower, self.upper)
+        self.iterations += max_iter
+        return None
+
+    def seeds(self, rng: np.random.Generator, first: Iterable = (), restarts: int = 20) -> Iterator[np.ndarray]:
+        """The given seeds first, then `restarts` uniform draws inside the limits."""
+        for q in first:
+            yield np.asarray(q, dtype=float)
+        for _ in range(restarts):
+            yield rng.uniform(self.lower, self.upper)
+
+    def solve(self, target: np.ndarray, rng: np.random.Generator, first: Iterable = (),
+              restarts: int = 20, accept: Callable[[tuple[float, ...]], bool] | None = None
+              ) -> IKResult | None:
+        """First solution that `accept` (e.g. collision-free) approves, or None."""
+        for q0 in self.seeds(rng, first, restarts):
+            res = self.solve_once(target, q0)
+            if res is not None and (accept is None or accept(res.q)):
+                return res
+        return None

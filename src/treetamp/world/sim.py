@@ -1,0 +1,248 @@
+"""The simulated world of one scene: loaded once, then moved by pose resets.
+
+Every World owns its own pybullet DIRECT client, so several may coexist in a process
+(every call passes physicsClientId). Nothing is ever simulated dynamically: all bodies
+are static (mass 0) and the robot is loaded with useFixedBase; the state is set with
+resetBasePositionAndOrientation / resetJointState.
+
+save()/restore(): the whole mutable state is tiny (base pose, 9 joints, box poses, the
+held object), so a snapshot is kept in Python and restored by pose resets. This costs
+microseconds, while pybullet.saveState costs ~7 ms with the Panda loaded and keeps every
+state in memory until removeState; the search saves a state at every node.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+import pybullet as p
+
+from treetamp.world import robot as R
+from treetamp.world.collision import PROBE_PARK, CollisionChecker
+from treetamp.world.ik import ArmIK
+from treetamp.world.kinematics import ArmChain, matrix_quat, quat_matrix
+from treetamp.world.scenario import SceneSpec
+from treetamp.world.types import ArmConf, BaseConf, Grasp
+
+FLOOR_THICKNESS = 0.05
+COLOURS = {"table": (0.6, 0.45, 0.3, 1), "obstacle": (0.45, 0.45, 0.5, 1),
+           "box": (0.2, 0.5, 0.85, 1), "target": (0.9, 0.3, 0.2, 1), "floor": (0.85, 0.85, 0.85, 1)}
+
+
+@dataclass
+class Counters:
+    collision_checks: int = 0
+    ik_calls: int = 0
+    ik_solves: int = 0                  # single descents inside IK calls (restarts)
+    streams: dict[str, int] = field(default_factory=dict)
+
+    def count(self, stream: str) -> None:
+        self.streams[stream] = self.streams.get(stream, 0) + 1
+
+    def as_dict(self) -> dict:
+        return {"collision_checks": self.collision_checks, "ik_calls": self.ik_calls,
+                "ik_solves": self.ik_solves, **{f"calls.{k}": v for k, v in self.streams.items()}}
+
+
+@dataclass(frozen=True)
+class _Snapshot:
+    base: tuple[float, float, float]
+    arm: tuple[float, ...]
+    fingers: float
+    held: tuple[str, Grasp] | None
+    boxes: tuple[tuple[str, tuple[float, float, float, float]], ...]
+
+
+def yaw_quat(yaw: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+
+def pose_matrix(pos, quat) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3] = quat_matrix(quat)
+    t[:3, 3] = pos
+    return t
+
+
+def base_matrix(base) -> np.ndarray:
+    x, y, yaw = base
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+@functools.lru_cache(maxsize=4)
+def _chain(urdf: str) -> tuple[str, ArmChain]:
+    """URDF text and arm chain, parsed once per process (ArmChain is immutable)."""
+    with open(urdf) as fh:
+        text = fh.read()
+    return text, ArmChain(text, R.TCP_LINK)
+
+
+class World:
+    def __init__(self, spec: SceneSpec, visual_robot: bool = False) -> None:
+        self.spec = spec
+        self.cid = p.connect(p.DIRECT)
+        self.counters = Counters()
+        self.bodies: dict[str, int] = {}
+        self.kinds: dict[str, str] = {}
+        self.names: dict[int, str] = {}
+        self.sizes: dict[str, tuple[float, float, float]] = {}
+        self._snapshots: dict[int, _Snapshot] = {}
+        self._next_token = 0
+        self._build_scene()
+        urdf = R.robot_urdf_path(visual_robot)
+        self.robot = p.loadURDF(urdf, useFixedBase=True, physicsClientId=self.cid)
+        self.model = R.robot_model(p, self.robot, urdf, self.cid)
+        self.urdf_text, self.chain = _chain(urdf)
+        self.ik = ArmIK(self.chain, self.model.lower, self.model.upper)
+        self.base: tuple[float, float, float] = tuple(spec.robot_base)
+        self.arm: tuple[float, ...] = R.TUCKED
+        self.fingers = R.FINGER_OPEN
+        self.held: tuple[str, Grasp] | None = None
+        self.box_poses: dict[str, tuple[float, float, float, float]] = {
+            b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
+        # A free-floating hand for cheap grasp checks, parked far below the floor.
+        self.probe = p.loadURDF(R.gripper_urdf_path(), basePosition=PROBE_PARK, useFixedBase=True,
+                                physicsClientId=self.cid)
+        for j in range(p.getNumJoints(self.probe, physicsClientId=self.cid)):
+            if p.getJointInfo(self.probe, j, physicsClientId=self.cid)[2] == p.JOINT_PRISMATIC:
+                p.resetJointState(self.probe, j, R.FINGER_OPEN, physicsClientId=self.cid)
+        self.sync()
+        self.collision = CollisionChecker(self)
+
+    # ------------------------------------------------------------ building
+    def _add_box(self, name: str, kind: str, size, center, yaw: float) -> int:
+        half = [s / 2 for s in size]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.cid)
+        colour = COLOURS["target" if name == self.spec.target else kind]
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=colour, physicsClientId=self.cid)
+        body = p.createMultiBody(0, col, vis, basePosition=center, baseOrientation=yaw_quat(yaw),
+                                 physicsClientId=self.cid)
+        self.bodies[name], self.kinds[name], self.names[body] = body, kind, name
+        self.sizes[name] = tuple(size)
+        return body
+
+    def _build_scene(self) -> None:
+        s = self.spec
+        self._add_box("floor", "floor", (40.0, 40.0, FLOOR_THICKNESS), (0, 0, -FLOOR_THICKNESS / 2), 0.0)
+        for t in s.tables:
+            self._add_box(t.name, "table", t.size, (t.center[0], t.center[1], t.size[2] / 2), 0.0)
+        for o in s.obstacles:
+            z = s.bottom(o) + o.size[2] / 2
+            self._add_box(o.name, "obstacle", o.size, (o.pose[0], o.pose[1], z), o.pose[2])
+        for b in s.boxes:
+            z = s.bottom(b) + b.size[2] / 2
+            self._add_box(b.name, "box", b.size, (b.pose[0], b.pose[1], z), b.pose[2])
+
+    # ------------------------------------------------------------ low-level setting
+    def set_robot(self, base, arm, fingers: float | None = None) -> None:
+        """Put the simulated robot at a configuration (scratch: the logical state is unchanged)."""
+        x, y, yaw = base
+        p.resetBasePositionAndOrientation(self.robot, (x, y, 0.0), yaw_quat(yaw), physicsClientId=self.cid)
+        for j, v in zip(self.model.arm_joints, arm):
+            p.resetJointState(self.robot, j, v, physicsClientId=self.cid)
+        if fingers is not None:
+            for j in self.model.finger_joints:
+                p.resetJointState(self.robot, j, fingers, physicsClientId=self.cid)
+
+    def tcp_matrix(self, base, arm) -> np.ndarray:
+        """World pose of the tool point, from the numpy chain (no simulator call)."""
+        tip, _, _ = self.chain.fk(arm)
+        return base_matrix(base) @ tip
+
+    def tcp_pose_sim(self) -> np.ndarray:
+        """World pose of the tool point as pybullet computes it for the current joints."""
+        st = p.getLinkState(self.robot, self.model.tcp_link, computeForwardKinematics=True,
+                            physicsClientId=self.cid)
+        return pose_matrix(st[4], st[5])
+
+    def object_matrix(self, name: str) -> np.ndarray:
+        x, y, z, yaw = self.box_poses[name]
+        m = base_matrix((x, y, yaw))
+        m[2, 3] = z
+        return m
+
+    def set_body_matrix(self, name: str, m: np.ndarray) -> None:
+        p.resetBasePositionAndOrientation(self.bodies[name], tuple(m[:3, 3]), matrix_quat(m[:3, :3]),
+                                          physicsClientId=self.cid)
+
+    def place_held(self, base, arm) -> None:
+        """Move the held object (if any) with the hand of a scratch configuration."""
+        if self.held is not None:
+            obj, grasp = self.held
+            self.set_body_matrix(obj, self.tcp_matrix(base, arm) @ np.linalg.inv(pose_matrix(*grasp.pose)))
+
+    def sync(self) -> None:
+        """Put the simulator back at the logical state."""
+        self.set_robot(self.base, self.arm, self.fingers)
+        for name, (x, y, z, yaw) in self.box_poses.items():
+            p.resetBasePositionAndOrientation(self.bodies[name], (x, y, z), yaw_quat(yaw), physicsClientId=self.cid)
+        self.place_held(self.base, self.arm)
+
+    # ------------------------------------------------------------ actions on the logical state
+    def apply_base(self, q) -> None:
+        self.base = tuple(q.as_tuple()) if isinstance(q, BaseConf) else tuple(float(v) for v in q)
+        self.sync()
+
+    def apply_arm(self, conf) -> None:
+        joints = conf.joints if isinstance(conf, ArmConf) else conf
+        self.arm = tuple(float(v) for v in joints)
+        self.sync()
+
+    def attach(self, obj: str, grasp: Grasp) -> None:
+        if self.kinds.get(obj) != "box":
+            raise ValueError(f"cannot attach {obj!r}: not a movable box")
+        self.held = (obj, grasp)
+        self.fingers = max(0.0, min(R.FINGER_OPEN, grasp.width / 2))
+        self.sync()
+
+    def detach(self, obj: str) -> None:
+        if self.held is None or self.held[0] != obj:
+            raise ValueError(f"{obj!r} is not held")
+        m = self.tcp_matrix(self.base, self.arm) @ np.linalg.inv(pose_matrix(*self.held[1].pose))
+        yaw = math.atan2(m[1, 0], m[0, 0])
+        self.box_poses[obj] = (float(m[0, 3]), float(m[1, 3]), float(m[2, 3]), yaw)
+        self.held = None
+        self.fingers = R.FINGER_OPEN
+        self.sync()
+
+    # ------------------------------------------------------------ state tokens
+    def save(self) -> int:
+        token = self._next_token
+        self._next_token += 1
+        self._snapshots[token] = _Snapshot(self.base, self.arm, self.fingers, self.held,
+                                           tuple(self.box_poses.items()))
+        return token
+
+    def restore(self, token: int) -> None:
+        s = self._snapshots[token]
+        self.base, self.arm, self.fingers, self.held = s.base, s.arm, s.fingers, s.held
+        self.box_poses = dict(s.boxes)
+        self.sync()
+
+    def forget(self, token: int) -> None:
+        self._snapshots.pop(token, None)
+
+    def close(self) -> None:
+        if self.cid is not None and self.cid >= 0:
+            try:
+                p.disconnect(physicsClientId=self.cid)
+            except p.error:
+                pass
+            self.cid = -1
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------ queries
+    def movable(self) -> Iterable[str]:
+        return (n for n, k in self.kinds.items() if k == "box")
+
+    def support_of(self, obj: str) -> str:
+        return self.spec.box(obj).on
