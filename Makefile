@@ -15,6 +15,7 @@ $(STAMP): requirements.txt pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/treetamp skeletons --builtin pick -k 5
+	$(BIN)/treetamp solve open-demo --seed 0
 
 test: $(STAMP)
 	$(BIN)/python -m pytest tests

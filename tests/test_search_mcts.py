@@ -41,7 +41,7 @@ def test_unsolvable_problem_ends_early_with_failures_counted():
     clock = FakeClock()
     runner = pick_runner(base_ok=False, clock=clock, run_cost_s=0.01)
     res = search([pick_skeleton()], runner, RandomPolicy(), np.random.default_rng(5),
-                 time_limit=1e6, clock=clock)
+                 config=SearchConfig(max_continuous_children=10), time_limit=1e6, clock=clock)
     assert not res.solved and res.plan == [] and res.bindings == {}
     assert res.stop_reason == "exhausted"
     assert res.time_s < 10.0                       # far from the budget
@@ -57,7 +57,8 @@ def test_unsolvable_problem_ends_early_with_failures_counted():
 
 def test_deterministic_transitions_are_not_retried():
     runner = pick_runner(base_ok=False, deterministic=frozenset({"sample-grasp"}))
-    res = search([pick_skeleton()], runner, RandomPolicy(), np.random.default_rng(5))
+    res = search([pick_skeleton()], runner, RandomPolicy(), np.random.default_rng(5),
+                 config=SearchConfig(max_continuous_children=10))
     assert res.stop_reason == "exhausted"
     assert res.failures == Counter({("sample-grasp", "blocked"): 4,
                                     ("sample-base-position", "no-base-pose"): 10})

@@ -128,7 +128,12 @@ def cmd_solve(args) -> int:
             for step in result.plan:
                 print(f"  ({step['name']} {' '.join(map(_short, step['args']))})")
         else:
-            print(f"{result.scene}: no plan in {t['total']:.2f} s ({result.stop_reason})")
+            why = {"exhausted": "every branch failed", "time": "time budget spent"}
+            print(f"{result.scene}: no plan in {t['total']:.2f} s "
+                  f"({why.get(result.stop_reason, result.stop_reason)})")
+            for d, streams in result.directions.items():
+                parts = [f"{st} ({', '.join(f'{r} x{n}' for r, n in rs.items())})" for st, rs in streams.items()]
+                print(f"  direction {d}: failed at " + "; ".join(parts))
         st = result.stats
         print(f"  {st['iterations']} iterations, {st['nodes']} nodes, {st['skeletons_opened']}/"
               f"{st['skeletons']} skeletons opened, {st['ik_calls']} IK calls")

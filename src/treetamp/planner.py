@@ -74,7 +74,8 @@ class PickRunner:
         except Exception as exc:       # noqa: BLE001 - one broken call is that step's failure
             value, cost = StreamFailure(step.name, "error", f"{type(exc).__name__}: {exc}"), 0.0
         if isinstance(value, StreamFailure):
-            return Outcome(False, failure=Failure(step.name, value.reason, tuple(names), value.detail))
+            return Outcome(False, failure=Failure(step.name, value.reason, tuple(names), value.detail),
+                           deterministic=step.name in DETERMINISTIC)
         outputs = dict(zip(step.outputs, (value,))) if isinstance(step, StreamStep) and step.outputs else {}
         return Outcome(True, outputs, self.world.save(), cost,
                        deterministic=step.name in DETERMINISTIC)
@@ -128,6 +129,7 @@ class SolveResult:
     stats: dict[str, int]
     failure: dict[str, dict[str, int]]
     stop_reason: str
+    directions: dict[str, dict[str, dict[str, int]]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     tree: dict | None = field(default=None, repr=False)
 
@@ -137,6 +139,8 @@ class SolveResult:
                "stats": self.stats, "stop_reason": self.stop_reason}
         if not self.solved or self.failure:
             out["failure"] = self.failure
+        if not self.solved:
+            out["failure_by_direction"] = self.directions
         if self.problems:
             out["validation_problems"] = self.problems
         return out
@@ -231,7 +235,35 @@ def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0
                "skeletons": len(report.skeletons), "skeletons_opened": result.skeletons_opened,
                "ik_calls": counters.ik_calls, "collision_checks": counters.collision_checks},
         failure=failure, stop_reason=result.stop_reason, problems=problems,
+        directions=explain_directions(result.root),
         tree=tree_to_dict(result) if keep_tree else None)
+
+
+def explain_directions(root) -> dict[str, dict[str, dict[str, int]]]:
+    """For each grasp direction tried: at which stream its attempts failed, and why.
+
+    Answers "why no plan" for an unreachable target: every direction, each with the stream
+    that stopped it (the failure reasons of all terminals below that direction's edge).
+    """
+    from treetamp.streams.pick import Direction
+
+    out: dict[str, dict[str, dict[str, int]]] = {}
+    for node in root.walk():
+        if not node.is_terminal or node.failure is None:
+            continue
+        direction = None
+        up = node
+        while up is not None and direction is None:
+            if isinstance(up.decision, Direction):
+                direction = str(up.decision)
+            up = up.parent
+        if direction is None:
+            continue
+        f = node.failure
+        reasons = out.setdefault(direction, {}).setdefault(f.step, {})
+        reasons[f.reason] = reasons.get(f.reason, 0) + 1
+    order = [str(d) for d in Direction]
+    return {d: out[d] for d in order if d in out}
 
 
 def _base_conf(base):

@@ -10,7 +10,7 @@
 | success_reward          | 1.0     | r_success = 1         | 1 + action rewards                     |
 | motion_cost_floor       | 1.0     | "small eps"           | -                                      |
 | max_transition_tries    | 3       | unbounded             | unbounded                              |
-| max_continuous_children | 10      | unbounded             | unbounded                              |
+| max_continuous_children | 40      | unbounded             | unbounded                              |
 
 Why these defaults:
 - ucb_c = 0.1: failure rewards live in [0, 0.2) (eq. 2 with the floor below), so with
@@ -29,7 +29,10 @@ Why these defaults:
   None lifts a cap (the paper's behaviour). A transition whose steps all report
   `Outcome.deterministic` is never retried at all (a retry could only repeat itself).
   Worst case per branch: choices x tries x children x tries ... (the pick plan with the
-  defaults: 5 directions x 3 grasp tries x 10 bases x 3 IK tries = 450 IK calls).
+  defaults: 5 directions x 40 bases x 3 IK tries = 600 IK calls; grasps are deterministic).
+  40, not 10: near a table edge most of the reach ring lies inside the table, so a base
+  decision needs many cheap rejected seeds (~0.2 ms each) to find the few usable ones;
+  with 10, 1 of 20 generated `blocked` scenes ran out of bases (seed 0, 20 scenes).
 """
 from __future__ import annotations
 
@@ -54,7 +57,7 @@ class SearchConfig:
     # A transition node re-runs its randomised steps at most this many times in all.
     max_transition_tries: int = 3
     # A continuous decision node holds at most this many children (None: unbounded).
-    max_continuous_children: int | None = 10
+    max_continuous_children: int | None = 40
     # Stop at the first complete plan (the paper), or keep improving until the budget ends.
     stop_at_first_plan: bool = True
     # Optional iteration cap, on top of the time budget (tests, benchmarks of equal work).

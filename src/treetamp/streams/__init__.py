@@ -1,1 +1,2 @@
-"""streams layer."""
+"""streams layer: the samplers and tests bound to stream names."""
+import treetamp.world  # noqa: F401  (imports pybullet quietly first)
