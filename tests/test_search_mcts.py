@@ -268,3 +268,40 @@ def test_failures_without_inputs_get_them_filled_in():
     assert res.failures[("sample-grasp", "blocked")] == 15
     assert all(f.inputs[0] == "box1" and f.inputs[1].startswith("#d0=")
                for f in res.failure_records)
+
+
+class Pruning:
+    """Believes only +Z and -Y can work: proposes those, declines the rest."""
+
+    name = "pruning"
+
+    def __init__(self, with_fallback: bool):
+        self.fallbacks: list = []
+        if with_fallback:
+            self.fallback = self._fallback
+
+    def propose(self, step, decision, bindings, tried, rng):
+        if decision.kind == "continuous":
+            return np.array([0.2, 0.5, 0.5])
+        wanted = [d for d in ("+Z", "-Y") if d not in tried]
+        return wanted[0] if wanted else None
+
+    def _fallback(self, step, decision, bindings, tried, rng):
+        choice = next(d for d in ("+Y", "-X", "+X") if d not in tried)
+        self.fallbacks.append(choice)
+        return choice
+
+
+@pytest.mark.parametrize("with_fallback", [True, False])
+def test_pruned_directions_are_deferred_not_lost(with_fallback):
+    policy = Pruning(with_fallback)
+    res = search([pick_skeleton()], pick_runner(good_direction="+X", ik_fail_p=0.0), policy,
+                 np.random.default_rng(0))
+    assert res.solved
+    direction_node = next(n for n in res.root.walk() if n.kind == "decision" and n.level == 0)
+    order = direction_node.tried()
+    assert order[:2] == ["+Z", "-Y"]          # the policy's choices first, while they lived
+    if with_fallback:
+        assert order[2:] == ["+Y", "-X", "+X"] and policy.fallbacks == order[2:]
+    else:                                       # decision order among the pruned ones
+        assert order[2:] == ["+X"]

@@ -132,6 +132,9 @@ class SolveResult:
     directions: dict[str, dict[str, dict[str, int]]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     tree: dict | None = field(default=None, repr=False)
+    # The plan's motions in replay order (BaseTraj, ArmTraj, ("attach", obj, Grasp), ...):
+    # what world.validate checks and what viz replays.
+    segments: list = field(default_factory=list, repr=False)
 
     def to_json(self) -> dict:
         out = {"scene": self.scene, "policy": self.policy, "seed": self.seed, "solved": self.solved,
@@ -215,10 +218,11 @@ def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0
     finally:
         world.close()
     validated, problems = False, []
+    segments = _segments(result.plan) if result.solved else []
     if result.solved and validate:
         from treetamp.world.validate import validate_plan
 
-        rep = validate_plan(spec, _segments(result.plan))
+        rep = validate_plan(spec, segments)
         validated, problems = rep.ok, list(rep.problems)
     t_end = time.perf_counter()
     failure: dict[str, dict[str, int]] = {}
@@ -235,7 +239,7 @@ def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0
                "skeletons": len(report.skeletons), "skeletons_opened": result.skeletons_opened,
                "ik_calls": counters.ik_calls, "collision_checks": counters.collision_checks},
         failure=failure, stop_reason=result.stop_reason, problems=problems,
-        directions=explain_directions(result.root),
+        directions=explain_directions(result.root), segments=segments,
         tree=tree_to_dict(result) if keep_tree else None)
 
 

@@ -96,14 +96,23 @@ class Expander:
         return sk
 
     def new_child(self, node: Node) -> Node | None:
-        """Alg. 3. None only when the policy declines (returns None): the node then stops expanding."""
+        """Alg. 3. None only when the policy declines (returns None).
+
+        A declined continuous node stops expanding. A declined discrete node with untried
+        choices is *deferred*: its pruned choices wait until every child it has is dead, so a
+        wrong heuristic slows the search but never makes it incomplete.
+        """
         seg = node.segment
         assert seg is not None, "only decision and transition nodes make children"
         choice = None
         if seg.kind == "decision":
             choice = self._propose(node, seg)
             if choice is None:
-                node.exhausted = True
+                untried = seg.decision.kind == "discrete" and len(node.children) < len(seg.decision.choices)
+                if untried:
+                    node.deferred = True
+                else:
+                    node.exhausted = True
                 return None
         bindings = dict(node.bindings)
         state, cost = node.state, node.motion_cost
@@ -151,8 +160,16 @@ class Expander:
         assert decision is not None
         step = seg.steps[0]
         tried = node.tried()
-        choice = self.policy.propose(step, decision, MappingProxyType(node.bindings), tried,
-                                     self.policy_rng)
+        if node.deferred:
+            # Everything the policy wanted was tried and failed: now the pruned choices.
+            fallback = getattr(self.policy, "fallback", None)
+            choice = (fallback(step, decision, MappingProxyType(node.bindings), tried, self.policy_rng)
+                      if fallback is not None else None)
+            if choice is None:
+                choice = next(c for c in decision.choices if c not in tried)
+        else:
+            choice = self.policy.propose(step, decision, MappingProxyType(node.bindings), tried,
+                                         self.policy_rng)
         if decision.kind == "discrete" and choice is not None:
             # A policy bug would silently corrupt EXPAND-TEST's count of untried choices.
             if choice not in decision.choices:

@@ -80,5 +80,8 @@ class Policy(Protocol):
                 tried: Sequence[Any], rng: np.random.Generator) -> Any:
         """A discrete choice not in `tried` (None when all are tried), or a continuous seed.
 
-        Returning None at any time declines: that decision node makes no more children.
+        Returning None declines. A continuous node then makes no more children; a discrete
+        node with untried choices is deferred: once all its children are dead, the search asks
+        `fallback(step, decision, bindings, tried, rng)` if the policy has it (it must return an
+        untried choice), else takes the first untried choice in `decision.choices` order.
         """

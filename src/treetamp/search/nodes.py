@@ -92,6 +92,7 @@ class Node:
     failure: Failure | None = None
     reward: float | None = None         # terminals only
     exhausted: bool = False             # no new child could differ: policy declined / deterministic
+    deferred: bool = False              # discrete: the policy pruned the rest until all children die
     on_plan: bool = False               # on the path of the returned plan
 
     @property

@@ -44,7 +44,7 @@ def expand_test(node: Node, config: SearchConfig) -> bool:
         return no_alive_child
     assert seg.decision is not None
     if seg.decision.kind == "discrete":
-        return True
+        return no_alive_child if node.deferred else True
     return no_alive_child or widening_allows(len(node.children), node.visits, config.widening_k)
 
 
