@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,13 +46,24 @@ def top_k(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float = 60.0,
         (work / "problem.pddl").write_text(problem_pddl)
         search = (f"kstar({heuristic}, k={k}, find_unordered_plans=false, "
                   f"dump_plan_files=false, json_file_to_dump=plans.json)")
-        cmd = [sys.executable, "-B", "-m", "kstar_planner.driver.main", "--build", str(_build_dir()),
-               "domain.pddl", "problem.pddl", "--search", search]
-        try:
-            proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired as e:
-            raise PlannerError(f"top-k planner ran past {timeout_s:.0f} s") from e
-        out = proc.stdout + proc.stderr
+        # The translator and the search binary directly: the package's Python driver around
+        # them costs another interpreter start (~80 ms of a ~180 ms call).
+        build = _build_dir()
+        steps = [([sys.executable, "-B", str(build / "translate" / "translate.py"), "domain.pddl",
+                   "problem.pddl", "--sas-file", "output.sas"], None),
+                 ([str(build / "downward"), "--search", search], "output.sas")]
+        out = ""
+        deadline = time.monotonic() + timeout_s
+        for cmd, stdin in steps:
+            try:
+                with open(work / stdin) if stdin else open(os.devnull) as fin:
+                    proc = subprocess.run(cmd, cwd=work, stdin=fin, capture_output=True, text=True,
+                                          timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired as e:
+                raise PlannerError(f"top-k planner ran past {timeout_s:.0f} s") from e
+            out += proc.stdout + proc.stderr
+            if proc.returncode != 0:
+                break
         plans_file = work / "plans.json"
         plans: list[PlannerPlan] = []
         if plans_file.is_file() and plans_file.stat().st_size:

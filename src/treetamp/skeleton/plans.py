@@ -89,15 +89,13 @@ class SkeletonBuilder:
         self.seen: set[tuple[str, ...]] = set()
 
     def build(self, actions: list[tuple[str, ...]], cost: float, index: int) -> Skeleton | Rejected:
-        state = FactIndex(self.opt.facts.all())
-        visited = {basic_facts(state, self.domain)}
+        steps = [ActionStep(a[0], tuple(a[1:])) for a in actions]
+        replay = self._replay(steps)
+        if isinstance(replay, Rejected):
+            return replay
         operators: list[Step] = []
         placed: set[Instance] = set()
-        steps = [ActionStep(a[0], tuple(a[1:])) for a in actions]
-        for i, step in enumerate(steps):
-            closed = derive(self.domain.axioms, state, self.objects)
-            if holds(self.problem.goal, closed, self.objects, {}):
-                return Rejected("early-goal")
+        for step, closed in zip(steps, replay):
             act = self.domain.action(step.action)
             subst = dict(zip((p.name for p in act.params), step.args))
             used = support(act.precondition, closed, self.objects, subst, self.axioms)
@@ -108,25 +106,42 @@ class SkeletonBuilder:
             for t in negated_tests(act.precondition, self.stream_predicates, subst):
                 operators.append(StreamStep(t[0], t[1:], (), negated=True))
             operators.append(step)
-            state = successor(self.domain, step.action, step.args, state, self.objects)
-            key = basic_facts(state, self.domain)
-            if key in visited:
-                return Rejected("loop")
-            visited.add(key)
-        closed = derive(self.domain.axioms, state, self.objects)
-        goal = support(self.problem.goal, closed, self.objects, {}, self.axioms)
+        goal = support(self.problem.goal, replay[-1], self.objects, {}, self.axioms)
         if goal is None:
             return Rejected("inapplicable")
-        tail: list[Step] = []
-        for f in goal:
-            self._place(f, tail, placed)
-        operators += tail        # goal facts certified by streams after the last action
+        for f in goal:            # goal facts certified by streams come after the last action
+            self._place(f, operators, placed)
         skel = canonical(steps, operators, cost, index)
         key = tuple(map(str, skel.operators))
         if key in self.seen:
             return Rejected("duplicate")
         self.seen.add(key)
         return skel
+
+    def _replay(self, steps: list[ActionStep]) -> list[FactIndex] | Rejected:
+        """The closed state before each step and after the last; cheap checks before back-chaining.
+
+        Most of what K* returns past the first plans are loops, so they are rejected here.
+        """
+        state = FactIndex(self.opt.facts.all())
+        visited = {basic_facts(state, self.domain)}
+        closed_states: list[FactIndex] = []
+        for step in steps:
+            closed = derive(self.domain.axioms, state, self.objects)
+            if holds(self.problem.goal, closed, self.objects, {}):
+                return Rejected("early-goal")
+            act = self.domain.action(step.action)
+            if not holds(act.precondition, closed, self.objects,
+                         dict(zip((p.name for p in act.params), step.args))):
+                return Rejected("inapplicable")
+            closed_states.append(closed)
+            state = successor(self.domain, step.action, step.args, state, self.objects)
+            key = basic_facts(state, self.domain)
+            if key in visited:
+                return Rejected("loop")
+            visited.add(key)
+        closed_states.append(derive(self.domain.axioms, state, self.objects))
+        return closed_states
 
     def _place(self, f: Fact, out: list[Step], placed: set[Instance]) -> None:
         """Put the instance certifying `f`, after everything it depends on, at the end of `out`."""
