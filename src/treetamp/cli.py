@@ -111,8 +111,11 @@ def skeleton_json(s) -> dict:
 def cmd_solve(args) -> int:
     from treetamp.planner import solve
 
+    from treetamp.viz.cli import after_solve, check_replay_options
+
     if args.time_limit <= 0:
         raise InputError("--time-limit must be positive", "<command line>")
+    check_replay_options(args)      # a bad --gif is bad input: say so before planning
     result = solve(args.scene, policy=args.policy, seed=args.seed, time_limit=args.time_limit,
                    k=args.k, keep_tree=bool(args.tree))
     if args.tree:
@@ -139,6 +142,7 @@ def cmd_solve(args) -> int:
               f"{st['skeletons']} skeletons opened, {st['ik_calls']} IK calls")
         for stream, reasons in result.failure.items():
             print(f"  failed {stream}: " + ", ".join(f"{r} x{n}" for r, n in reasons.items()))
+    after_solve(args, result, args.scene)   # rendering happens after the timed solve
     return 0 if result.solved else 1
 
 
@@ -182,7 +186,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-k", type=int, default=10, help="skeletons to generate (default 10)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--tree", metavar="FILE", help="write the final search tree as JSON")
+    from treetamp.viz.cli import add_tree_parser, attach_replay_options
+
+    attach_replay_options(p)
     p.set_defaults(func=cmd_solve)
+    add_tree_parser(sub)
 
     p = sub.add_parser("generate", help="write random scenes of a family")
     p.add_argument("family")

@@ -1,0 +1,102 @@
+"""The viz parts of the `treetamp` command, for treetamp/cli.py to wire in.
+
+    add_tree_parser(sub)            the `tree` subcommand: treetamp tree TREE.json --out FILE.png|svg
+    attach_replay_options(parser)   --gif FILE and --gui on the `solve` parser
+    check_replay_options(args)      before solving: a bad --gif path fails at once (InputError)
+    after_solve(args, result, scene_or_spec)
+                                    after the solve's times are taken: write the GIF, open the window
+
+Rendering happens only in after_solve, in its own World, after `solve` has returned its
+SolveResult (whose time_s is frozen by then): the reported solve time never includes it.
+Messages go to stderr when --json is given, so stdout stays one JSON object.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from treetamp.errors import InputError
+
+
+def add_tree_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("tree", help="draw the search tree of a solve (from `solve --tree FILE`)",
+                       description="Draw a search tree written by `treetamp solve SCENE --tree FILE`: "
+                                   "skeleton branches, decisions with their values, visits, dead "
+                                   "branches and their failure reasons, the chosen path.")
+    p.add_argument("tree_file", metavar="TREE.json")
+    p.add_argument("--out", required=True, metavar="FILE.png|svg", help="picture to write (by extension)")
+    p.add_argument("--max-nodes", type=int, default=120, metavar="N",
+                   help="draw at most N nodes; the rest become per-branch summaries (default 120)")
+    p.set_defaults(func=cmd_tree)
+    return p
+
+
+def cmd_tree(args: argparse.Namespace) -> int:
+    from treetamp.viz.tree_plot import draw_tree, load_tree
+
+    if args.max_nodes < 1:
+        raise InputError("--max-nodes must be at least 1", "<command line>")
+    tree = load_tree(args.tree_file)
+    info = draw_tree(tree, args.out, max_nodes=args.max_nodes)
+    print(f"wrote {args.out}: {info['drawn']} of {info['nodes']} nodes drawn, {info['levels']} levels")
+    return 0
+
+
+def attach_replay_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--gif", metavar="FILE",
+                        help="replay the validated plan headless into FILE (.gif, or .mp4 with ffmpeg); "
+                             "rendered after the solve, not counted in its time")
+    parser.add_argument("--gui", action="store_true",
+                        help="replay the plan in PyBullet's window (needs a display)")
+
+
+def check_replay_options(args: argparse.Namespace) -> None:
+    """Fail before solving when the replay could not be written (bad extension, no MP4 encoder)."""
+    from treetamp.viz.video import check_path
+
+    if getattr(args, "gif", None):
+        check_path(args.gif)
+
+
+def after_solve(args: argparse.Namespace, result: Any, scene_or_spec: Any) -> None:
+    """Write --gif and open --gui for a finished solve. Never changes the result or its times.
+
+    `scene_or_spec` is what was given to solve(): a built-in name, a scenario path or a SceneSpec."""
+    gif, gui = getattr(args, "gif", None), bool(getattr(args, "gui", False))
+    if not gif and not gui:
+        return
+    out = sys.stderr if getattr(args, "json", False) else sys.stdout
+    if not result.solved or not result.segments:
+        print("replay: no plan, so nothing to replay", file=sys.stderr)
+        return
+    if not result.validated:
+        print("replay: note: this plan did not pass the replay check; showing it anyway", file=sys.stderr)
+    spec = _spec(scene_or_spec)
+    if gif:
+        from treetamp.viz.frames import write_replay
+
+        info = write_replay(spec, result.segments, gif)
+        print(f"replay: {info.summary()}", file=out)
+    if gui:
+        from treetamp.viz.gui import GuiUnavailable, play_gui
+
+        from treetamp.viz.gui import display_problem
+
+        try:
+            if display_problem() is None:
+                print("replay: playing in the PyBullet window; close it (or Ctrl-C) to finish", file=out)
+            play_gui(spec, result.segments)
+        except GuiUnavailable as e:
+            print(f"replay: {e}", file=sys.stderr)
+
+
+def _spec(scene_or_spec: Any):
+    from treetamp.world.scenario import SceneSpec, load_scenario
+
+    if isinstance(scene_or_spec, SceneSpec):
+        return scene_or_spec
+    if isinstance(scene_or_spec, (str, Path)):
+        return load_scenario(str(scene_or_spec))
+    raise TypeError(f"after_solve needs a scene name, path or SceneSpec, got {type(scene_or_spec).__name__}")

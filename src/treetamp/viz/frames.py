@@ -1,0 +1,103 @@
+"""The replay of a plan as images: a fresh World with the robot's meshes, framed and rendered.
+
+This runs only after `solve` has returned (and its times were taken), in its own World, so
+rendering never counts towards, nor disturbs, the planner's reported time (issue 7).
+
+Cost: TinyRenderer draws the Panda's visual meshes in ~0.1 s per 320x240 frame on one core;
+a replay is ~60-75 frames, so a GIF takes several seconds. That is why holds are single
+frames with a long duration instead of repeated images.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pybullet as p
+
+from treetamp.viz.camera import Camera, frame_plan, render
+from treetamp.viz.replay import Timeline, build_timeline, show_pose
+from treetamp.viz.video import check_path, write_animation
+from treetamp.world.scenario import SceneSpec
+from treetamp.world.sim import World
+
+BASE_COLOUR = (0.25, 0.27, 0.32, 1.0)     # the footprint box, dark so the white arm stands out
+
+
+@dataclass(frozen=True)
+class Replay:
+    frames: list[np.ndarray]
+    seconds: list[float]
+    camera: Camera
+
+    @property
+    def duration(self) -> float:
+        return float(sum(self.seconds))
+
+
+@dataclass(frozen=True)
+class ReplayFile:
+    path: str
+    frames: int
+    width: int
+    height: int
+    duration_s: float
+    bytes: int
+    render_s: float
+
+    def summary(self) -> str:
+        return (f"wrote {self.path}: {self.frames} frames, {self.width}x{self.height}, "
+                f"{self.duration_s:.1f} s, {self.bytes / 1e6:.2f} MB (rendered in {self.render_s:.1f} s)")
+
+
+def replay_world(spec: SceneSpec) -> World:
+    """A World for looking at: the robot with its visual meshes, the footprint coloured."""
+    world = World(spec, visual_robot=True)
+    p.changeVisualShape(world.robot, -1, rgbaColor=BASE_COLOUR, physicsClientId=world.cid)
+    # The grasp probe is parked under the floor; keep it out of every picture.
+    p.resetBasePositionAndOrientation(world.probe, (0, 0, -50), (0, 0, 0, 1), physicsClientId=world.cid)
+    return world
+
+
+def render_replay(spec: SceneSpec, segments: Sequence, width: int = 320, height: int = 240,
+                  fps: float = 12.5, max_seconds: float = 6.0, retreat: bool = True) -> Replay:
+    """Every frame of the plan's replay, with how long each is shown."""
+    world = replay_world(spec)
+    try:
+        timeline: Timeline = build_timeline(world, segments, fps, max_seconds, retreat)
+        cam = frame_plan(world, timeline.base_path, width, height)
+        frames: list[np.ndarray] = []
+        seconds: list[float] = []
+        prev = None
+        for pose in timeline.poses:
+            key = (pose.token, pose.base, pose.arm, pose.fingers)
+            if key == prev:             # a hold of the last pose: show that image longer
+                seconds[-1] += pose.seconds
+                continue
+            show_pose(world, pose)
+            frames.append(render(world, cam))
+            seconds.append(pose.seconds)
+            prev = key
+        return Replay(frames, seconds, cam)
+    finally:
+        world.close()
+
+
+def write_replay(spec: SceneSpec, segments: Sequence, path: str | Path, **opts) -> ReplayFile:
+    """Render the replay and write it as .gif or .mp4 (by the path's extension)."""
+    check_path(path)                    # fail before spending seconds on rendering
+    t0 = time.perf_counter()
+    rep = render_replay(spec, segments, **opts)
+    size = write_animation(rep.frames, rep.seconds, path)
+    h, w = rep.frames[0].shape[:2]
+    return ReplayFile(str(path), len(rep.frames), w, h, rep.duration, size, time.perf_counter() - t0)
+
+
+def write_strip(replay: Replay, path: str | Path, count: int = 4) -> None:
+    """A PNG of `count` frames side by side (for documents that cannot show a GIF)."""
+    from PIL import Image
+
+    idx = np.linspace(0, len(replay.frames) - 1, count).round().astype(int)
+    Image.fromarray(np.concatenate([replay.frames[i] for i in idx], axis=1)).save(path)
