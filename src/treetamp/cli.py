@@ -192,6 +192,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_solve)
     add_tree_parser(sub)
 
+    from treetamp.bench.cli import add_bench_parser, add_report_parser
+
+    add_bench_parser(sub)
+    add_report_parser(sub)
+
     p = sub.add_parser("generate", help="write random scenes of a family")
     p.add_argument("family")
     p.add_argument("--count", type=int, default=20)
