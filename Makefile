@@ -20,5 +20,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest tests
 
+# The paper's protocol: four families x 80 scenes x 5 repeats x both policies (3200 trials).
+# --resume: a killed `make bench` continues where it stopped.
+bench: $(STAMP)
+	$(BIN)/treetamp bench --scenes open blocked unreachable cluttered --count 80 --repeats 5 \
+		--policies random,learned --workers 2 --resume --report --out bench/full
+
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info
