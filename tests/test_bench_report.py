@@ -7,7 +7,7 @@ import math
 import pytest
 
 from treetamp.bench import results
-from treetamp.bench.cli import main
+from treetamp.cli import main
 from treetamp.bench.report import build_report
 from treetamp.bench.stats import group, paired_success, paired_times
 

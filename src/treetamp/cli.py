@@ -209,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = ["treetamp", *(sys.argv[1:] if argv is None else argv)]   # recorded by bench
     try:
         return args.func(args)
     except InputError as e:

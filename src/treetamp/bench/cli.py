@@ -125,25 +125,3 @@ def cmd_report(args: argparse.Namespace) -> int:
                          "'matplotlib==3.11.2', or pass --no-plots", CLI) from None
     print(f"wrote {path}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """For trying the subcommands before they are wired into `treetamp`:
-    python -m treetamp.bench.cli bench ...  (the main cli does the same error handling)."""
-    parser = argparse.ArgumentParser(prog="treetamp")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_bench_parser(sub)
-    add_report_parser(sub)
-    args = parser.parse_args(argv)
-    args.argv = ["treetamp", *(sys.argv[1:] if argv is None else argv)]
-    try:
-        return args.func(args)
-    except InputError as e:
-        print(str(e), file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
