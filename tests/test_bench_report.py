@@ -86,28 +86,28 @@ def test_bench_cli_rejects_bad_options(tmp_path, capsys):
 
 
 def test_report_from_a_small_real_run(tmp_path, capsys):
-    pytest.importorskip("treetamp.world.generate", reason="world.generate not finished yet")
     out = tmp_path / "run"
     argv = ["bench", "--scenes", "open", "unreachable", "--count", "1", "--repeats", "2",
             "--policies", "random,learned", "--workers", "2", "--time-limit", "20",
             "--no-progress", "--out", str(out)]
     assert main(argv) == 0
     first = capsys.readouterr()
-    assert "8 trial(s) run" in first.out and "cannot run here" in first.err
+    assert "8 trial(s) run" in first.out
     rows = results.read_rows(out / "trials.csv")
     assert len(rows) == 8
     assert sorted({p.name for p in (out / "scenes").iterdir()}) == ["open", "unreachable"]
-    rnd = [r for r in rows if r["policy"] == "random"]
-    assert all(r["stop_reason"] in ("solved", "exhausted", "time") for r in rnd)
-    assert all(float(r["time_total_s"]) > 0 and int(r["skeletons"]) >= 1 for r in rnd)
-    assert {r["stop_reason"] for r in rows if r["policy"] == "learned"} == {"error"}
+    assert all(r["stop_reason"] in ("solved", "exhausted", "time") for r in rows)
+    assert all(float(r["time_total_s"]) > 0 and int(r["skeletons"]) >= 1 for r in rows)
+    for policy in ("random", "learned"):     # open is solved, unreachable answered "no plan"
+        mine = {r["family"]: r["solved"] for r in rows if r["policy"] == policy}
+        assert mine == {"open": "True", "unreachable": "False"}, mine
     # Resuming the finished run with the stored definition does nothing, then reports.
     assert main(["bench", "--resume", "--no-progress", "--report", "--out", str(out)]) == 0
     again = capsys.readouterr()
     assert "0 trial(s) run" in again.out and "(8 already done)" in again.out
     md = (out / "report.md").read_text()
     assert "| open | random | 2 |" in md and "| unreachable | learned | 2 | 0 % |" in md
-    assert "8 of 8 planned (finished)" in md and "learned policy needs trained models" in md
+    assert "8 of 8 planned (finished)" in md and "(2 pairs)" in md
     run = json.loads((out / "run.json").read_text())
     assert run["config"]["count"] == 1 and run["invocations"][0]["command"][:2] == ["treetamp", "bench"]
     assert (out / "time_boxplot.png").read_bytes().startswith(PNG)

@@ -11,9 +11,11 @@ import treetamp
 from treetamp.planner import solve
 
 
+@pytest.mark.parametrize("policy", ["random", "learned"])
 @pytest.mark.parametrize("scene", ["open-demo", "blocked-demo", "cluttered-demo"])
-def test_builtin_scenes_are_solved_and_validated(scene):
-    r = treetamp.solve(scene, policy="random", seed=0, time_limit=60)
+def test_builtin_scenes_are_solved_and_validated(scene, policy):
+    r = treetamp.solve(scene, policy=policy, seed=0, time_limit=60)
+    assert r.policy == policy
     assert r.solved and r.validated, (r.failure, r.problems)
     assert [s["name"] for s in r.plan] == ["move-free-base", "pick"]
     assert r.plan[1]["args"][0] == "box1"

@@ -15,7 +15,7 @@ from treetamp.viz.tree_plot import check_tree, draw_tree, layout, load_tree, sel
 
 @pytest.fixture(scope="module")
 def tree():
-    r = solve("blocked-demo", seed=0, time_limit=60, keep_tree=True)
+    r = solve("blocked-demo", policy="random", seed=0, time_limit=60, keep_tree=True)  # failures to draw
     assert r.solved and r.tree is not None
     return json.loads(json.dumps(r.tree))        # exactly what `solve --tree FILE` writes
 

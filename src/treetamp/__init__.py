@@ -1,9 +1,16 @@
 """treetamp: task-and-motion planning for mobile manipulators."""
 
+import os as _os
+
 __version__ = "0.1.0"
 
+# Before numpy loads (treetamp is usually imported first): the planner's small matrix
+# products are 20-50x slower when OpenBLAS threads fight over a loaded 2-core machine.
+_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+_os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0, **kwargs):
+
+def solve(scene, policy: str = "learned", seed: int = 0, time_limit: float = 60.0, **kwargs):
     """Plan a pick for `scene` (built-in name, YAML path or SceneSpec); see planner.solve."""
     from treetamp.planner import solve as _solve
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -180,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("solve", help="plan a pick for a scene (built-in name or YAML file)")
     p.add_argument("scene")
-    p.add_argument("--policy", default="random", help="random (default) or learned")
+    p.add_argument("--policy", default="learned", help="learned (default) or random")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
     p.add_argument("-k", type=int, default=10, help="skeletons to generate (default 10)")
@@ -193,9 +194,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_tree_parser(sub)
 
     from treetamp.bench.cli import add_bench_parser, add_report_parser
+    from treetamp.heuristics.cli import add_datagen_parser, add_eval_parser, add_train_parser
 
     add_bench_parser(sub)
     add_report_parser(sub)
+    add_datagen_parser(sub)
+    add_train_parser(sub)
+    add_eval_parser(sub)
 
     p = sub.add_parser("generate", help="write random scenes of a family")
     p.add_argument("family")
@@ -217,6 +222,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:           # `treetamp ... | head`: the reader left, not an error
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

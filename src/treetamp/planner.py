@@ -180,7 +180,7 @@ def _segments(plan) -> list:
     return segs
 
 
-def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0, k: int = 10,
+def solve(scene, policy: str = "learned", seed: int = 0, time_limit: float = 60.0, k: int = 10,
           config: SearchConfig | None = None, validate: bool = True, keep_tree: bool = False
           ) -> SolveResult:
     """Plan a scene end to end: load, skeletons, tree search, replay check.
@@ -196,10 +196,12 @@ def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0
 
     t0 = time.perf_counter()
     spec = load_scenario(scene) if isinstance(scene, (str, Path)) else scene
-    search_policy = make_policy(policy)
+    check_policy(policy)
     world = World(spec)
+    search_policy = None
     try:
         streams = PickStreams(world)
+        search_policy = make_policy(policy, world, streams)
         t_load = time.perf_counter()
         domain = load_domain(DATA / "pick_domain.pddl")
         sfile = load_streams(DATA / "pick_stream.pddl", domain)
@@ -216,6 +218,8 @@ def solve(scene, policy: str = "random", seed: int = 0, time_limit: float = 60.0
         t_search = time.perf_counter()
         counters = world.counters
     finally:
+        if search_policy is not None and hasattr(search_policy, "close"):
+            search_policy.close()
         world.close()
     validated, problems = False, []
     segments = _segments(result.plan) if result.solved else []
@@ -276,13 +280,21 @@ def _base_conf(base):
     return BaseConf(*map(float, base))
 
 
-def make_policy(name: str):
+def check_policy(name: str) -> None:
     from treetamp.errors import InputError
+
+    if name not in POLICIES:
+        raise InputError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}",
+                         "<command line>")
+
+
+def make_policy(name: str, world, streams):
+    """The decision policy; the learned one looks at this world through its own camera."""
+    check_policy(name)
+    if name == "learned":
+        from treetamp.heuristics.policy import LearnedPolicy
+
+        return LearnedPolicy(world, streams)
     from treetamp.search.policies import RandomPolicy
 
-    if name == "random":
-        return RandomPolicy()
-    if name == "learned":
-        raise InputError("the learned policy needs trained models, which are not shipped yet; "
-                         "use --policy random", "<command line>")
-    raise InputError(f"unknown policy {name!r}; expected one of {', '.join(POLICIES)}", "<command line>")
+    return RandomPolicy()

@@ -78,24 +78,16 @@ class BenchSummary:
 
 
 def check_policies(policies: list[str]) -> list[str]:
-    """Unknown names are refused up front (a typo would waste a whole run). A known policy
-    that cannot run yet (`learned` before its models ship) is accepted with a warning: its
-    trials are recorded as failed with the planner's message, so the protocol and the
-    Makefile need not change when it lands."""
-    from treetamp.planner import POLICIES, make_policy
+    """Unknown names are refused up front: a typo would waste a whole run. Returns warnings
+    (none today; kept so a policy that cannot run here can say so without failing the run)."""
+    from treetamp.planner import check_policy
 
-    unknown = [p for p in policies if p not in POLICIES]
-    if unknown:
-        raise InputError(f"unknown policy {', '.join(map(repr, unknown))}; expected one of "
-                         f"{', '.join(POLICIES)}", CLI)
-    warnings = []
     for p in policies:
         try:
-            make_policy(p)
+            check_policy(p)
         except InputError as e:
-            warnings.append(f"policy {p!r} cannot run here, its trials will be recorded as "
-                            f"failed: {e.message}")
-    return warnings
+            raise InputError(e.message, CLI) from None
+    return []
 
 
 def run_bench(out_dir: str | Path, config: BenchConfig, execution: Execution | None = None,

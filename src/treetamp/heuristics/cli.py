@@ -1,0 +1,103 @@
+"""The `datagen`, `train` and `eval-model` subcommands (wired into treetamp.cli by the lead).
+
+Each add_*_parser(sub) adds a subcommand to an argparse subparsers object and sets
+func=... returning an int exit status; bad input raises treetamp.errors.InputError.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from treetamp.errors import InputError
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def add_datagen_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("datagen", help="generate scenes and label them with the real streams")
+    p.add_argument("--families", nargs="+", default=["open", "blocked", "unreachable", "cluttered"])
+    p.add_argument("--scenes", type=_positive, required=True, help="scenes per family")
+    p.add_argument("--seed", type=int, required=True, help="scene seed: generate_scenes(family, N, seed)")
+    p.add_argument("--label-seed", type=int, default=0, help="seed of the labelling streams' generators")
+    p.add_argument("--workers", type=_positive, default=2)
+    p.add_argument("--out", required=True, help="dataset folder (a re-run resumes it)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_datagen)
+    return p
+
+
+def _datagen(args) -> int:
+    from treetamp.heuristics.datagen import datagen
+    from treetamp.world.generate import FAMILIES
+
+    bad = [f for f in args.families if f not in FAMILIES]
+    if bad:
+        raise InputError(f"unknown family {bad[0]!r} (one of {', '.join(FAMILIES)})", "<command line>")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out} exists and is not a folder", str(out))
+    m = datagen(args.families, args.scenes, args.seed, out, workers=args.workers, label_seed=args.label_seed,
+                quiet=args.quiet)
+    print(f"{m['shards']} labelled scenes in {out} ({m['scenes_labelled_this_run']} this run, "
+          f"{m['elapsed_s']} s)")
+    return 0
+
+
+def add_train_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("train", help="train the direction and base networks (PyTorch, CPU)")
+    p.add_argument("data", help="dataset folder from `treetamp datagen`")
+    p.add_argument("--out", required=True, help="folder for heuristics.npz and train_report.json")
+    p.add_argument("--epochs", type=_positive, default=24, help="direction-network epochs")
+    p.add_argument("--base-epochs", type=_positive, default=12)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=_positive, default=2)
+    p.set_defaults(func=_train)
+    return p
+
+
+def _train(args) -> int:
+    from treetamp.heuristics.train import train
+
+    data = Path(args.data)
+    if not (data / "shards").is_dir():
+        raise InputError(f"{data} is not a dataset folder (no shards/ inside; run `treetamp datagen`)", str(data))
+    train(data, args.out, epochs_dir=args.epochs, epochs_base=args.base_epochs, seed=args.seed,
+          threads=args.threads, log=lambda m: print(m, file=sys.stderr, flush=True))
+    return 0
+
+
+def add_eval_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("eval-model", help="label scenes with the simulator and score the networks")
+    p.add_argument("--scenes", required=True, help="FAMILY, a folder of scenario files, a file, or a datagen folder")
+    p.add_argument("--count", type=_positive, default=10, help="scenes of a FAMILY")
+    p.add_argument("--seed", type=int, default=2000, help="scene seed of a FAMILY (training used 1000)")
+    p.add_argument("--models", default=None, help="folder with heuristics.npz (default: the shipped models)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_eval)
+    return p
+
+
+def _eval(args) -> int:
+    from treetamp.heuristics.evaluate import load_for_eval, score
+    from treetamp.heuristics.nn import Models
+
+    models = Models.load(args.models)
+    data = load_for_eval(args.scenes, args.count, args.seed, progress=not args.json)
+    res = score(models, data)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        for k in ("grasp_direction", "base_position"):
+            m = res[k]
+            print(f"{k:16s} accuracy {m['accuracy']}  auroc {m['auroc']}  n {m['n']}")
+    return 0

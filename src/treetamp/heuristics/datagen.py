@@ -1,0 +1,130 @@
+"""`treetamp datagen`: generate scenes, label them with the real streams, write .npz shards.
+
+Layout of a dataset folder:
+  manifest.json           families, scene seeds, label seed, counts, versions, command
+  shards/NAME.npz         one labelled scene (labels.SceneLabels.arrays() + scene metadata)
+
+A shard is written to a temporary name and renamed when complete, so a killed run keeps
+every finished scene, and a re-run with the same arguments skips them (resumes).
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from treetamp.heuristics import features as F
+from treetamp.heuristics import labels as L
+from treetamp.heuristics.progress import Progress
+
+
+def versions() -> dict[str, str]:
+    import pybullet
+
+    from treetamp import __version__ as tt
+
+    return {"treetamp": str(tt), "numpy": np.__version__, "pybullet": str(getattr(pybullet, "__version__", "3.2.7")),
+            "python": platform.python_version(), "features": str(F.FEATURE_VERSION), "labels": str(L.LABEL_VERSION)}
+
+
+def _job(args) -> tuple[str, int, int, float]:
+    family, seed, index, count, label_seed, out = args
+    from treetamp.world.generate import generate_scenes
+
+    spec = generate_scenes(family, count, seed)[index]
+    t0 = time.perf_counter()
+    lab = L.label_scene(spec, label_seed)
+    arrays = lab.arrays()
+    arrays.update(scene=np.array(spec.name), family=np.array(family), scene_seed=np.array(seed),
+                  scene_index=np.array(index), label_seed=np.array(label_seed))
+    path = Path(out) / "shards" / f"{spec.name}.npz"
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+    return spec.name, len(lab.targets), len(lab.base_label), time.perf_counter() - t0
+
+
+def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed: int = 0,
+            quiet: bool = False) -> dict:
+    """Label `scenes` scenes per family from generate_scenes(family, scenes, seed + k) ..."""
+    out = Path(out)
+    (out / "shards").mkdir(parents=True, exist_ok=True)
+    for tmp in (out / "shards").glob("*.tmp.npz"):
+        tmp.unlink()
+    manifest = {"format": "treetamp-heuristics-dataset/1", "families": list(families), "scenes_per_family": scenes,
+                "scene_seed": seed, "label_seed": label_seed, "generator": "treetamp.world.generate.generate_scenes"
+                "(family, scenes, scene_seed)", "random_bases": L.RANDOM_BASES, "sweep_bases": len(L.SWEEP),
+                "image": {"res": F.RES, "fine_window_m": F.FINE_WINDOW, "coarse_window_m": F.COARSE_WINDOW},
+                "versions": versions(), "command": " ".join(sys.argv)}
+    old = out / "manifest.json"
+    runs = json.loads(old.read_text()).get("runs", []) if old.exists() else []
+    manifest["runs"] = runs
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    jobs = []
+    for fam in families:
+        for i in range(scenes):
+            name = f"{fam}-{seed}-{i:03d}"
+            if not (out / "shards" / f"{name}.npz").exists():
+                jobs.append((fam, seed, i, scenes, label_seed, str(out)))
+    total = len(families) * scenes
+    bar = Progress(total, "labelling scenes", done=total - len(jobs), quiet=quiet)
+    t0 = time.perf_counter()
+    n_t = n_b = 0
+    if workers <= 1:
+        results = map(_job, jobs)
+        pool = None
+    else:
+        pool = mp.get_context("spawn").Pool(workers)
+        results = pool.imap_unordered(_job, jobs)
+    try:
+        for name, nt, nb, _dt in results:
+            n_t, n_b = n_t + nt, n_b + nb
+            bar.update(1, name)
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+        bar.close()
+    manifest["elapsed_s"] = round(time.perf_counter() - t0, 1)
+    manifest["scenes_labelled_this_run"] = len(jobs)
+    manifest["shards"] = len(list((out / "shards").glob("*.npz")))
+    manifest["runs"] = runs + [{"families": list(families), "scenes_per_family": scenes, "scene_seed": seed,
+                                "label_seed": label_seed, "labelled": len(jobs), "elapsed_s": manifest["elapsed_s"]}]
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return manifest
+
+
+def load_dataset(path) -> dict[str, np.ndarray]:
+    """All shards of a dataset folder (or one .npz) concatenated; base_target made global."""
+    path = Path(path)
+    files = sorted((path / "shards").glob("*.npz")) if path.is_dir() else [path]
+    files = [f for f in files if not f.name.endswith(".tmp.npz")]
+    if not files:
+        from treetamp.errors import InputError
+
+        raise InputError(f"no labelled scenes (shards/*.npz) in {path}", str(path))
+    keys_t = ("images", "scalars", "direction", "reason")
+    keys_b = ("base_direction", "base_features", "base_seed", "base_label", "base_sweep")
+    acc: dict[str, list] = {k: [] for k in keys_t + keys_b + ("base_target", "target_scene", "target_family")}
+    offset = 0
+    scenes = []
+    for f in files:
+        with np.load(f) as z:
+            n = len(z["targets"])
+            for k in keys_t + keys_b:
+                acc[k].append(z[k])
+            acc["base_target"].append(z["base_target"] + offset)
+            acc["target_scene"].append(np.full(n, str(z["scene"]), dtype=object))
+            acc["target_family"].append(np.full(n, str(z["family"]), dtype=object))
+            scenes.append((str(z["scene"]), int(z["scene_seed"])))
+            offset += n
+    data = {k: np.concatenate(v) for k, v in acc.items()}
+    data["scenes"] = np.array([s for s, _ in scenes])
+    data["scene_seeds"] = np.array(sorted({s for _, s in scenes}))
+    return data

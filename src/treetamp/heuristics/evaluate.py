@@ -1,0 +1,91 @@
+"""`treetamp eval-model`: label scenes with the simulator and score the shipped networks on them.
+
+SCENES is a family name (scenes from generate_scenes(FAMILY, --count, --seed)), a folder of
+scenario files, one scenario file, or a dataset folder written by `treetamp datagen`
+(already labelled: read, not re-labelled). Base metrics use the uniform base samples only
+(the sweep that certifies a 0 direction label is left out: it is not what a policy samples).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from treetamp.heuristics.metrics import binary_metrics
+from treetamp.heuristics.nn import Models
+
+
+def predict(models: Models, data) -> tuple[np.ndarray, np.ndarray]:
+    """(direction probabilities (T, 5), base probabilities (B,)) for labelled arrays."""
+    pd, emb = [], []
+    for i in range(0, len(data["scalars"]), 256):
+        p, e = models.direction_probs(data["images"][i:i + 256].astype(np.float32), data["scalars"][i:i + 256])
+        pd.append(p)
+        emb.append(e)
+    pd = np.concatenate(pd) if pd else np.zeros((0, 5))
+    emb = np.concatenate(emb) if emb else np.zeros((0, 64))
+    t = data["base_target"]
+    pb = (1 / (1 + np.exp(-models.base_logits(emb[t], data["scalars"][t], data["base_direction"].astype(int),
+                                              data["base_features"])))) if len(t) else np.zeros(0)
+    return pd, pb
+
+
+def score(models: Models, data) -> dict:
+    pd, pb = predict(models, data)
+    uni = ~data["base_sweep"].astype(bool)
+    out = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
+           "base_position": binary_metrics(data["base_label"][uni], pb[uni])}
+    fams = data.get("target_family")
+    if fams is not None and len(fams):
+        per = {}
+        bfam = fams[data["base_target"]]
+        for f in sorted(set(fams)):
+            m = fams == f
+            mb = (bfam == f) & uni
+            per[f] = {"grasp_direction": binary_metrics(data["direction"][m].reshape(-1), pd[m].reshape(-1)),
+                      "base_position": binary_metrics(data["base_label"][mb], pb[mb])}
+        out["per_family"] = per
+    return out
+
+
+def label_specs(specs, label_seed: int = 0, progress: bool = True) -> dict:
+    """Label scenes in this process into the arrays load_dataset returns."""
+    from treetamp.heuristics.labels import label_scene
+    from treetamp.heuristics.progress import Progress
+
+    bar = Progress(len(specs), "labelling scenes", quiet=not progress)
+    acc: dict[str, list] = {}
+    offset = 0
+    for spec in specs:
+        lab = label_scene(spec, label_seed).arrays()
+        n = len(lab["targets"])
+        lab["base_target"] = lab["base_target"] + offset
+        lab["target_family"] = np.full(n, spec.family, dtype=object)
+        offset += n
+        for k, v in lab.items():
+            acc.setdefault(k, []).append(v)
+        bar.update(1, spec.name)
+    bar.close()
+    return {k: np.concatenate(v) for k, v in acc.items()}
+
+
+def load_for_eval(scenes: str, count: int, seed: int, label_seed: int = 0, progress: bool = True) -> dict:
+    from treetamp.errors import InputError
+    from treetamp.world.generate import FAMILIES, generate_scenes
+
+    path = Path(scenes)
+    if scenes in FAMILIES:
+        return label_specs(generate_scenes(scenes, count, seed), label_seed, progress)
+    if path.is_dir() and (path / "shards").is_dir():
+        from treetamp.heuristics.datagen import load_dataset
+
+        return load_dataset(path)
+    if path.is_dir() or path.is_file():
+        from treetamp.world.scenario import load_scenario
+
+        files = sorted(path.glob("*.yaml")) if path.is_dir() else [path]
+        if not files:
+            raise InputError(f"no scenario files (*.yaml) in {path}", str(path))
+        return label_specs([load_scenario(f) for f in files], label_seed, progress)
+    raise InputError(f"{scenes!r} is neither a family ({', '.join(FAMILIES)}), a scenario file, "
+                     "nor a folder of them", scenes)

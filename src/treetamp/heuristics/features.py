@@ -1,0 +1,295 @@
+"""The object-centred view of DESIGN §7: height maps around a target, in the target's frame.
+
+A `SceneRenderer` owns its own pybullet DIRECT client holding only the floor-standing
+furniture, obstacles and boxes of a scene (never the robot: TinyRenderer's cost is in the
+robot's meshes), and renders two height maps per target with the simulator's camera:
+
+- fine: a `FINE_WINDOW` m square (1 cm pixels) for neighbours near the gripper's fingers,
+- coarse: a `COARSE_WINDOW` m square showing table edges, floor obstacles and the reach ring.
+
+Projection. TinyRenderer derives near/far from the projection matrix with the perspective
+formulas (bullet3 issue #2628), so a true orthographic matrix renders nothing. We build our
+own *telephoto* perspective matrix instead: the camera is `CAMERA_DISTANCE` m above the
+target's bottom with a field of view that spans the window, which is orthographic to within
+0.5 % over the heights that matter (+-0.5 m), and the depth buffer is linearised exactly.
+
+Image convention (used everywhere in heuristics/): `img[c, u, v]`, channel c (0 fine,
+1 coarse), row u along the target's +x axis (increasing x), column v along its +y axis.
+Values are heights in metres relative to the target's bottom face, floor at -bottom, clipped to
+[-HEIGHT_CLIP, HEIGHT_CLIP]. With this convention `np.rot90(img, k, axes=(1, 2))` is the view of
+the scene turned by k*90 deg about the target (counter-clockwise), and the side directions
+permute as +x -> +y -> -x -> -y -> +x (`rotate_direction_index`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+
+from treetamp.streams import grasps as G
+from treetamp.world.types import DIRECTIONS, Direction
+
+RES = 48                         # pixels per side, both scales
+FINE_WINDOW = 0.48               # m (1 cm pixels)
+COARSE_WINDOW = 3.36             # m (7 cm pixels): the base ring and its footprint
+CAMERA_DISTANCE = 60.0           # m above the target's bottom (telephoto ~ orthographic)
+DEPTH_ABOVE = 1.8                # m above the target bottom still inside the near plane
+DEPTH_BELOW = 1.2                # m below it (the floor is at most 0.9 m below)
+HEIGHT_CLIP = 1.0
+N_SCALARS = 9                    # size (3), bottom height, geometric feasibility of the 5 directions
+FEATURE_VERSION = 1
+
+# Rotation by +90 deg about z maps direction index i (DIRECTIONS order +z,+x,-x,+y,-y) to ROT90[i].
+_ROT90 = {Direction.PZ: Direction.PZ, Direction.PX: Direction.PY, Direction.PY: Direction.NX,
+          Direction.NX: Direction.NY, Direction.NY: Direction.PX}
+ROT90 = np.array([DIRECTIONS.index(_ROT90[d]) for d in DIRECTIONS])
+
+
+def rotate_direction_index(k: int) -> np.ndarray:
+    """perm with perm[i] = index of direction i after k quarter turns (counter-clockwise)."""
+    perm = np.arange(len(DIRECTIONS))
+    for _ in range(k % 4):
+        perm = ROT90[perm]
+    return perm
+
+
+def rotate_labels(labels: np.ndarray, k: int) -> np.ndarray:
+    """Direction-indexed values (last axis) of the turned scene: new[perm[i]] = old[i]."""
+    perm = rotate_direction_index(k)
+    out = np.empty_like(labels)
+    out[..., perm] = labels
+    return out
+
+
+def rotate_scalars(scalars: np.ndarray, k: int) -> np.ndarray:
+    """Scalars of the turned scene: x/y sizes swap on odd turns, geometric flags permute."""
+    out = scalars.copy()
+    if k % 2:
+        out[..., 0], out[..., 1] = scalars[..., 1], scalars[..., 0]
+    out[..., 4:9] = rotate_labels(scalars[..., 4:9], k)
+    return out
+
+
+def _perspective(fov_deg: float, near: float, far: float) -> list[float]:
+    f = 1.0 / math.tan(math.radians(fov_deg) / 2)
+    return [f, 0, 0, 0, 0, f, 0, 0, 0, 0, (far + near) / (near - far), -1,
+            0, 0, 2 * far * near / (near - far), 0]
+
+
+class SceneRenderer:
+    """A robot-free copy of a scene's geometry in its own pybullet client, for height maps."""
+
+    def __init__(self, spec) -> None:
+        self.cid = p.connect(p.DIRECT)
+        self.bodies: dict[str, int] = {}
+        self.sizes: dict[str, tuple[float, float, float]] = {}
+        self.bottoms: dict[str, float] = {}
+        near, far = CAMERA_DISTANCE - DEPTH_ABOVE, CAMERA_DISTANCE + DEPTH_BELOW
+        self._near, self._far = near, far
+        self._proj = {w: _perspective(2 * math.degrees(math.atan(w / 2 / CAMERA_DISTANCE)), near, far)
+                      for w in (FINE_WINDOW, COARSE_WINDOW)}
+        for t in spec.tables:
+            self._add(t.name, t.size, (t.center[0], t.center[1], t.size[2] / 2), 0.0)
+        for o in spec.obstacles:
+            z = spec.bottom(o)
+            self._add(o.name, o.size, (o.pose[0], o.pose[1], z + o.size[2] / 2), o.pose[2])
+        for b in spec.boxes:
+            z = spec.bottom(b)
+            self._add(b.name, b.size, (b.pose[0], b.pose[1], z + b.size[2] / 2), b.pose[2])
+            self.bottoms[b.name] = z
+        self.poses: dict[str, tuple[float, float, float, float]] = {
+            b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
+
+    def _add(self, name, size, center, yaw) -> None:
+        half = [s / 2 for s in size]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.cid)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.cid)
+        self.bodies[name] = p.createMultiBody(0, col, vis, basePosition=center,
+                                              baseOrientation=(0, 0, math.sin(yaw / 2), math.cos(yaw / 2)),
+                                              physicsClientId=self.cid)
+        self.sizes[name] = tuple(size)
+
+    def sync(self, box_poses, hidden: tuple[str, ...] = ()) -> None:
+        """Move the boxes to a world's poses {name: (x, y, z_centre, yaw)}; `hidden` ones go away."""
+        for name, pose in box_poses.items():
+            x, y, z, yaw = pose
+            if name in hidden:
+                x, y, z = 0.0, 0.0, -50.0
+            if self.poses.get(name) != (x, y, z, yaw):
+                p.resetBasePositionAndOrientation(self.bodies[name], (x, y, z),
+                                                  (0, 0, math.sin(yaw / 2), math.cos(yaw / 2)),
+                                                  physicsClientId=self.cid)
+                self.poses[name] = (x, y, z, yaw)
+
+    def height_maps(self, obj: str) -> np.ndarray:
+        """(2, RES, RES) float32 heights around box `obj`, in its frame (module docstring)."""
+        x, y, zc, yaw = self.poses[obj]
+        bottom = zc - self.sizes[obj][2] / 2
+        cam = bottom + CAMERA_DISTANCE
+        up = (math.cos(yaw), math.sin(yaw), 0.0)
+        view = p.computeViewMatrix((x, y, cam), (x, y, bottom), up, physicsClientId=self.cid)
+        out = np.empty((2, RES, RES), dtype=np.float32)
+        n, f = self._near, self._far
+        for c, w in enumerate((FINE_WINDOW, COARSE_WINDOW)):
+            img = p.getCameraImage(RES, RES, view, self._proj[w], renderer=p.ER_TINY_RENDERER,
+                                   flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.cid)
+            d = np.asarray(img[3], dtype=np.float64).reshape(RES, RES)
+            z = f * n / (f - (f - n) * d)                      # distance along the view axis
+            h = (CAMERA_DISTANCE - z)
+            h = np.maximum(h, -bottom)                          # nothing hit: the floor
+            # pybullet rows run against +x, columns against +y: flip both to img[u, v].
+            out[c] = np.clip(h[::-1, ::-1], -HEIGHT_CLIP, HEIGHT_CLIP)
+        return out
+
+    def close(self) -> None:
+        if self.cid is not None and self.cid >= 0:
+            try:
+                p.disconnect(physicsClientId=self.cid)
+            except p.error:
+                pass
+            self.cid = -1
+
+    def __enter__(self) -> "SceneRenderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def target_scalars(size, bottom: float) -> np.ndarray:
+    """(N_SCALARS,) float32: box size, bottom height, and whether each direction fits the box at all."""
+    geom = [0.0 if G.infeasible_reason(d, size) else 1.0 for d in DIRECTIONS]
+    return np.array([size[0], size[1], size[2], bottom] + geom, dtype=np.float32)
+
+
+# ---------------------------------------------------------------- base-candidate features
+N_BASE_FEATURES = 18
+FOOTPRINT_HALF = 0.27            # m: half side of the base footprint (0.25) plus a margin
+
+
+def footprint_heights(coarse: np.ndarray, bottom: float, bx, by, byaw) -> np.ndarray:
+    """Highest thing (above the floor, m) under each base footprint, read from the coarse map.
+
+    bx, by, byaw: arrays, the base pose in the target frame."""
+    k = np.linspace(-FOOTPRINT_HALF, FOOTPRINT_HALF, 6)
+    gx, gy = np.meshgrid(k, k, indexing="ij")
+    gx, gy = gx.reshape(-1), gy.reshape(-1)
+    c, s = np.cos(byaw)[:, None], np.sin(byaw)[:, None]
+    px = bx[:, None] + c * gx - s * gy
+    py = by[:, None] + s * gx + c * gy
+    pix = COARSE_WINDOW / RES
+    u = np.floor(px / pix + RES / 2).astype(int)
+    v = np.floor(py / pix + RES / 2).astype(int)
+    inside = (u >= 0) & (u < RES) & (v >= 0) & (v < RES)
+    h = np.where(inside, coarse[np.clip(u, 0, RES - 1), np.clip(v, 0, RES - 1)], -bottom)
+    return (h.max(axis=1) + bottom).astype(np.float32)
+
+
+def base_features(coarse: np.ndarray, scalars: np.ndarray, tcp, base) -> np.ndarray:
+    """(n, N_BASE_FEATURES) features of candidate bases, everything in the target's frame.
+
+    tcp: (3,) the tool point of the grasp in the target frame (z from the target's bottom);
+    base: (n, 3) base poses (x, y, yaw) in the target frame. Rotation about the target turns
+    the (x, y) pairs of columns 0-1, 2-3, 4-5, 6-7 (see rotate_base_features); the rest are
+    invariant."""
+    from treetamp.world import robot as R
+
+    base = np.asarray(base, dtype=np.float64).reshape(-1, 3)
+    bx, by, byaw = base[:, 0], base[:, 1], base[:, 2]
+    bottom = float(scalars[3])
+    c, s = np.cos(byaw), np.sin(byaw)
+    mx, my = R.MOUNT_XY
+    sx, sy = bx + c * mx - s * my, by + s * mx + c * my          # shoulder
+    dx, dy = tcp[0] - sx, tcp[1] - sy
+    dz = np.full_like(dx, tcp[2] + bottom - R.SHOULDER_Z)
+    hd = np.hypot(dx, dy)
+    bearing = np.arctan2(dy, dx) - byaw                             # tool point seen from the base
+    foot = footprint_heights(coarse, bottom, bx, by, byaw)
+    cols = [bx, by, c, s, sx, sy, dx, dy, hd, dz, np.sqrt(hd ** 2 + dz ** 2), np.cos(bearing),
+            np.sin(bearing), foot, np.full_like(dx, tcp[0]), np.full_like(dx, tcp[1]),
+            np.full_like(dx, tcp[2]), hd - 0.85]
+    return np.stack(cols, axis=1).astype(np.float32)
+
+
+def rotate_base_features(feats: np.ndarray, k: int) -> np.ndarray:
+    """Features of the same candidates in the scene turned by k quarter turns about the target."""
+    out = feats.copy()
+    ang = k * math.pi / 2
+    c, s = round(math.cos(ang)), round(math.sin(ang))
+    for i, j in ((0, 1), (2, 3), (4, 5), (6, 7), (14, 15)):
+        x, y = feats[..., i], feats[..., j]
+        out[..., i], out[..., j] = c * x - s * y, s * x + c * y
+    return out
+
+
+# ---------------------------------------------------------------- per-direction map features
+N_DIR_FEATURES = 8               # per direction, see direction_features
+
+
+def _canonical(img: np.ndarray, di: int) -> np.ndarray:
+    """The maps turned so that side direction di faces +u (direction index in DIRECTIONS)."""
+    k = {1: 0, 3: 3, 2: 2, 4: 1}[di]                  # +x: as is; +y -> +x is a -90 deg turn; ...
+    return np.rot90(img, k, axes=(-2, -1))
+
+
+def _max(a: np.ndarray, default: float) -> float:
+    return float(a.max()) if a.size else default
+
+
+def direction_features(img: np.ndarray, scalars: np.ndarray) -> np.ndarray:
+    """(5, N_DIR_FEATURES) summaries of the maps per direction, read off the images (so they turn
+    with them): the hand's corridor, the fingers' corridor, the table edge, floor obstacles."""
+    img = np.asarray(img, dtype=np.float32)
+    fine, coarse = img[0], img[1]
+    sx, sy, sz, bottom = (float(v) for v in scalars[:4])
+    out = np.zeros((5, N_DIR_FEATURES), dtype=np.float32)
+    pf, pc = FINE_WINDOW / RES, COARSE_WINDOW / RES
+    cf = (np.arange(RES) + 0.5 - RES / 2) * pf           # pixel centres (m), fine
+    cc = (np.arange(RES) + 0.5 - RES / 2) * pc
+    edges = []
+    for di in (1, 2, 3, 4):
+        half = (sx if di in (1, 2) else sy) / 2
+        f = _canonical(fine, di)
+        c = _canonical(coarse, di)
+        ahead = (cf > half + 0.005) & (cf < half + 0.16)
+        hand = np.abs(cf) < 0.11
+        fing = np.abs(cf) < 0.045
+        near = (cf > half + 0.005) & (cf < half + 0.06)
+        out[di, 0] = _max(f[np.ix_(ahead, hand)], -bottom)
+        out[di, 1] = _max(f[np.ix_(ahead, fing)], -bottom)
+        out[di, 2] = _max(f[np.ix_(near, hand)], -bottom)
+        row = c[:, np.abs(cc) < 0.5 * pc + 1e-9].max(axis=1)   # the centre column of the coarse map
+        off = np.nonzero((cc > 0) & (row < -0.05))[0]
+        edge = cc[off[0]] if len(off) else COARSE_WINDOW / 2
+        edges.append(edge)
+        out[di, 3] = edge
+        band = np.abs(cc) < 0.3
+        on_table = (cc > half) & (cc < edge)
+        out[di, 4] = _max(c[np.ix_(on_table, band)], -bottom)
+        beyond = (cc > edge) & (cc < edge + 1.1)
+        out[di, 5] = _max(c[np.ix_(beyond, np.abs(cc) < 0.45)], -bottom) + bottom
+        out[di, 6] = bottom
+        out[di, 7] = scalars[4 + di]
+    mid = RES // 2
+    cen = fine[mid - 2:mid + 2, mid - 2:mid + 2]
+    around = (np.abs(cf)[:, None] < 0.12) & (np.abs(cf)[None, :] < 0.12)
+    out[0, 0] = cen.max() - sz                            # something over the box (a shelf)
+    out[0, 1] = fine[around].max() - sz
+    out[0, 2] = cen.min() - sz
+    out[0, 3] = min(edges)
+    out[0, 4] = sorted(edges)[1]
+    out[0, 5] = 0.0
+    out[0, 6] = bottom
+    out[0, 7] = scalars[4]
+    return out
+
+
+N_HEAD = N_SCALARS + 5 * N_DIR_FEATURES
+
+
+def head_inputs(img: np.ndarray, scalars: np.ndarray) -> np.ndarray:
+    """(N_HEAD,) what the direction head sees beside the CNN embedding: the scalars and the
+    per-direction map features."""
+    return np.concatenate([np.asarray(scalars, np.float32)[:N_SCALARS],
+                           direction_features(img, scalars).reshape(-1)])

@@ -1,0 +1,161 @@
+"""Labels from the simulator (DESIGN §7): run the real grasp, base, IK and collision streams.
+
+For every box of a scene (each one a target: the goal plays no part in the labels) and each
+of the five directions:
+
+- direction label: 1 when some base position gives a collision-free grasp (the
+  sample-grasp-direction, sample-grasp, sample-base-position and inverse-kinematics streams
+  all succeed). `RANDOM_BASES` uniform seeds are tried first; if none succeeds, a
+  deterministic sweep over a grid of [0,1]^3 (`SWEEP`, early exit on the first success)
+  makes an "infeasible" label trustworthy.
+- base labels: each random seed (and each swept seed) with whether sample-base-position and
+  inverse-kinematics succeed from there, and the features the base network sees.
+
+Everything is deterministic for a (scene, label seed): the generators are seeded from the
+scene name, the box and the direction.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from treetamp.heuristics import features as F
+from treetamp.world.types import DIRECTIONS, StreamFailure
+
+RANDOM_BASES = 6
+# 3 radii x 5 angles x 2 yaws; after the random seeds, so 36 bases in all for a 0 label.
+SWEEP = tuple(itertools.product((0.2, 0.5, 0.8), (0.1, 0.3, 0.5, 0.7, 0.9), (0.3, 0.7)))
+LABEL_VERSION = 1
+# Why a direction label is 0 (or 1): kept for analysis.
+REASONS = ("ok", "geometry", "grasp", "base", "ik")
+
+
+def _rng(scene: str, obj: str, d: int, seed: int) -> np.random.Generator:
+    h = hashlib.sha256(f"{scene}|{obj}|{d}|{seed}".encode()).digest()
+    return np.random.default_rng(int.from_bytes(h[:8], "little"))
+
+
+def to_target_frame(world, obj: str, xyyaw) -> np.ndarray:
+    """World base poses (n, 3) -> poses in the frame of box obj (n, 3)."""
+    x, y, _, yaw = world.box_poses[obj]
+    q = np.asarray(xyyaw, dtype=np.float64).reshape(-1, 3)
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = q[:, 0] - x, q[:, 1] - y
+    out = np.stack([c * dx + s * dy, -s * dx + c * dy, q[:, 2] - yaw], axis=1)
+    out[:, 2] = (out[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return out
+
+
+def tcp_in_target(world, obj: str, grasp) -> np.ndarray:
+    """Tool point of a grasp in the target frame, z measured from the box's bottom face."""
+    pos = np.array(grasp.pose[0], dtype=np.float64)
+    pos[2] += world.sizes[obj][2] / 2
+    return pos
+
+
+@dataclass
+class SceneLabels:
+    """The labels of one scene, as arrays (one row per target / per base sample)."""
+
+    targets: list[str]
+    images: np.ndarray          # (T, 2, RES, RES) float16
+    scalars: np.ndarray         # (T, N_SCALARS) float32
+    direction: np.ndarray       # (T, 5) int8, 1 feasible
+    reason: np.ndarray          # (T, 5) int8, index into REASONS
+    base_target: np.ndarray     # (B,) int32 row of the target
+    base_direction: np.ndarray  # (B,) int8
+    base_features: np.ndarray   # (B, N_BASE_FEATURES) float32
+    base_seed: np.ndarray       # (B, 3) float32
+    base_label: np.ndarray      # (B,) int8
+    base_sweep: np.ndarray      # (B,) bool: from the sweep (not a uniform sample)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"targets": np.array(self.targets), "images": self.images, "scalars": self.scalars,
+                "direction": self.direction, "reason": self.reason, "base_target": self.base_target,
+                "base_direction": self.base_direction, "base_features": self.base_features,
+                "base_seed": self.base_seed, "base_label": self.base_label, "base_sweep": self.base_sweep}
+
+
+def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targets: int = 6,
+                random_bases: int = RANDOM_BASES, sweep=SWEEP) -> SceneLabels:
+    """Label every (target, direction) and every sampled base of a scene with the real streams."""
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+
+    names = targets if targets is not None else [b.name for b in spec.boxes][:max_targets]
+    world = World(spec)
+    renderer = F.SceneRenderer(spec)
+    try:
+        streams = PickStreams(world)
+        imgs, scal, dlab, dreason = [], [], [], []
+        bt, bd, bf, bs, bl, bsw = [], [], [], [], [], []
+        for ti, obj in enumerate(names):
+            size = world.sizes[obj]
+            bottom = world.box_poses[obj][2] - size[2] / 2
+            img = renderer.height_maps(obj)
+            sc = F.target_scalars(size, bottom)
+            imgs.append(img.astype(np.float16))
+            scal.append(sc)
+            row, why = [], []
+            for di, d in enumerate(DIRECTIONS):
+                rng = _rng(spec.name, obj, di, seed)
+                ok, reason = _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc,
+                                              (ti, di, bt, bd, bf, bs, bl, bsw))
+                row.append(int(ok))
+                why.append(REASONS.index(reason))
+            dlab.append(row)
+            dreason.append(why)
+        T = len(names)
+        return SceneLabels(
+            list(names), np.stack(imgs) if T else np.zeros((0, 2, F.RES, F.RES), np.float16),
+            np.stack(scal) if T else np.zeros((0, F.N_SCALARS), np.float32),
+            np.array(dlab, dtype=np.int8).reshape(T, 5), np.array(dreason, dtype=np.int8).reshape(T, 5),
+            np.array(bt, dtype=np.int32), np.array(bd, dtype=np.int8),
+            np.array(bf, dtype=np.float32).reshape(-1, F.N_BASE_FEATURES),
+            np.array(bs, dtype=np.float32).reshape(-1, 3), np.array(bl, dtype=np.int8),
+            np.array(bsw, dtype=bool))
+    finally:
+        renderer.close()
+        world.close()
+
+
+def _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc, out) -> tuple[bool, str]:
+    ti, di, bt, bd, bf, bs, bl, bsw = out
+    if isinstance(streams.grasp_direction(obj, d), StreamFailure):
+        return False, "geometry"
+    g = streams.grasp(obj, d)
+    if isinstance(g, StreamFailure):
+        return False, "grasp"
+    tcp = tcp_in_target(world, obj, g)
+    found, last = False, "base"
+
+    def attempt(s, swept: bool) -> bool:
+        nonlocal last
+        q = streams.base_from_seed(obj, g, s)
+        res = streams.base_position(obj, g, s)
+        ok = False
+        if isinstance(res, StreamFailure):
+            last = "base" if last == "base" else last
+        else:
+            a = streams.inverse_kinematics(obj, g, res, rng)
+            ok = not isinstance(a, StreamFailure)
+            if not ok:
+                last = "ik"
+        if q is not None:
+            feats = F.base_features(img[1].astype(np.float32), sc, tcp, to_target_frame(world, obj, q.as_tuple()))
+            bt.append(ti); bd.append(di); bf.append(feats[0]); bs.append(np.asarray(s, np.float32))
+            bl.append(int(ok)); bsw.append(swept)
+        return ok
+
+    for _ in range(random_bases):
+        found |= attempt(rng.uniform(0, 1, 3), False)
+    if not found:
+        for s in sweep:
+            if attempt(np.array(s), True):
+                found = True
+                break
+    return found, ("ok" if found else last)

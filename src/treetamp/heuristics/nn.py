@@ -1,0 +1,113 @@
+"""The trained networks in plain NumPy: what the planner runs (it never imports PyTorch).
+
+The weights are .npz files written by `heuristics.train.export` (PyTorch parameter names,
+same layouts). Architecture (mirrored exactly by train.py):
+
+- trunk: 3 x [conv 3x3 (padding 1) -> ReLU -> max-pool 2], flatten (C, H, W), linear -> ReLU:
+  a (2, 48, 48) height-map pair -> an embedding of `EMBED` numbers.
+- direction head: [embedding, normalised head inputs (features.head_inputs: the scalars and
+  per-direction map features)] -> linear -> ReLU -> linear -> 5 logits.
+- base network (an MLP): [embedding, normalised scalars, direction one-hot, normalised
+  candidate features] -> linear -> ReLU -> linear -> ReLU -> linear -> 1 logit.
+  It reuses the direction network's trunk embedding as its "features of the surroundings".
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+MODELS = Path(__file__).resolve().parent.parent / "data" / "models"
+EMBED = 64
+
+
+def conv3x3_relu_pool(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x (N, C, H, W) -> maxpool2(relu(conv3x3(x, w) + b)), (N, O, H/2, W/2)."""
+    n, c, h, wd = x.shape
+    xp = np.pad(x, ((0, 0), (0, 0), (1, 1), (1, 1)))
+    win = sliding_window_view(xp, (3, 3), axis=(2, 3))              # (N, C, H, W, 3, 3)
+    cols = win.transpose(0, 2, 3, 1, 4, 5).reshape(n * h * wd, c * 9)
+    out = cols @ w.reshape(w.shape[0], -1).T + b                     # (N*H*W, O)
+    out = np.maximum(out, 0.0).reshape(n, h // 2, 2, wd // 2, 2, -1).max(axis=(2, 4))
+    return out.transpose(0, 3, 1, 2)                                 # (N, O, H/2, W/2)
+
+
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
+
+
+@dataclass
+class Models:
+    """The direction and base networks as NumPy arrays, with their input normalisation."""
+
+    p: dict[str, np.ndarray]
+    meta: dict
+
+    @classmethod
+    def load(cls, folder=None) -> "Models":
+        folder = Path(folder) if folder is not None else MODELS
+        path = folder / "heuristics.npz"
+        if not path.exists():
+            from treetamp.errors import InputError
+
+            raise InputError(f"no trained models at {path} (run `treetamp train`)", str(path))
+        with np.load(path, allow_pickle=False) as z:
+            p = {k: z[k].astype(np.float32) for k in z.files if k != "meta"}
+            meta = json.loads(str(z["meta"]))
+        return cls(p, meta)
+
+    # ------------------------------------------------------------ direction network
+    def embed(self, images: np.ndarray) -> np.ndarray:
+        """(N, 2, 48, 48) -> (N, EMBED)."""
+        x = np.asarray(images, dtype=np.float32)
+        if x.ndim == 3:
+            x = x[None]
+        p = self.p
+        for i in range(3):
+            x = conv3x3_relu_pool(x, p[f"dir.trunk.conv{i}.weight"], p[f"dir.trunk.conv{i}.bias"])
+        x = x.reshape(x.shape[0], -1)
+        return np.maximum(x @ p["dir.trunk.fc.weight"].T + p["dir.trunk.fc.bias"], 0.0)
+
+    def _scal(self, scalars: np.ndarray) -> np.ndarray:
+        s = np.asarray(scalars, dtype=np.float32).reshape(-1, 9)
+        return (s - self.p["scalar_mean"][:9]) / self.p["scalar_std"][:9]
+
+    def direction_logits(self, emb: np.ndarray, head: np.ndarray) -> np.ndarray:
+        """emb (N, EMBED), head (N, N_HEAD) = features.head_inputs per target."""
+        p = self.p
+        h = np.concatenate([emb, (np.asarray(head, np.float32) - p["scalar_mean"]) / p["scalar_std"]], axis=1)
+        h = np.maximum(h @ p["dir.head0.weight"].T + p["dir.head0.bias"], 0.0)
+        return h @ p["dir.head1.weight"].T + p["dir.head1.bias"]
+
+    def direction_probs(self, images: np.ndarray, scalars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(probabilities (N, 5), embeddings (N, EMBED)). Directions the box's shape rules out
+        (scalars[:, 4:9] == 0, the exact check of sample-grasp-direction) get probability 0."""
+        from treetamp.heuristics.features import head_inputs
+
+        images = np.asarray(images, dtype=np.float32).reshape(-1, 2, images.shape[-2], images.shape[-1])
+        emb = self.embed(images)
+        s = np.asarray(scalars, dtype=np.float32).reshape(emb.shape[0], -1)
+        head = np.stack([head_inputs(im, sc) for im, sc in zip(images, s)])
+        return _sigmoid(self.direction_logits(emb, head)) * (s[:, 4:9] > 0.5), emb
+
+    # ------------------------------------------------------------ base network
+    def base_logits(self, emb: np.ndarray, scalars: np.ndarray, direction: np.ndarray,
+                    feats: np.ndarray) -> np.ndarray:
+        """One row per candidate: emb (n, EMBED), scalars (n, 9), direction (n,) int, feats (n, 18)."""
+        p = self.p
+        onehot = np.eye(5, dtype=np.float32)[np.asarray(direction, dtype=int)]
+        f = (np.asarray(feats, dtype=np.float32) - p["base_mean"]) / p["base_std"]
+        h = np.concatenate([emb, self._scal(scalars), onehot, f], axis=1)
+        for i in range(2):
+            h = np.maximum(h @ p[f"base.l{i}.weight"].T + p[f"base.l{i}.bias"], 0.0)
+        return (h @ p["base.l2.weight"].T + p["base.l2.bias"])[:, 0]
+
+    def base_probs(self, emb, scalars, direction, feats) -> np.ndarray:
+        n = len(feats)
+        emb = np.broadcast_to(np.asarray(emb, np.float32).reshape(-1, EMBED), (n, EMBED))
+        scalars = np.broadcast_to(np.asarray(scalars, np.float32).reshape(-1, 9), (n, 9))
+        direction = np.broadcast_to(np.asarray(direction).reshape(-1), (n,))
+        return _sigmoid(self.base_logits(emb, scalars, direction, feats))

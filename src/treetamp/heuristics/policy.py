@@ -1,0 +1,176 @@
+"""`LearnedPolicy`: the decision policy of DESIGN §7, on the trained networks (NumPy only).
+
+- Grasp direction (discrete): the untried direction with the highest predicted feasibility.
+  Declines (returns None) when every untried direction is below `threshold` and at least one
+  was tried; the search then defers the node and later asks `fallback`, which returns the best
+  untried direction whatever its score. So the last option is never pruned: a wrong network
+  slows the search, it cannot make it incomplete.
+- Base position (continuous): `candidates` uniform seeds from the search's generator, scored
+  in one batch by the base network, proposed best first (greedily spread out so that
+  consecutive proposals are not near-copies). The ranked list is cached per (target, grasp).
+
+The view of a target is rendered once per target (the scene's boxes at their initial poses:
+the pick skeletons never move another box before a pick) and cached with its predictions.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from treetamp.heuristics import features as F
+from treetamp.heuristics.labels import tcp_in_target, to_target_frame
+from treetamp.heuristics.nn import Models
+from treetamp.world.types import DIRECTIONS
+
+DEFAULT_THRESHOLD = 0.2
+DEFAULT_CANDIDATES = 128
+MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
+
+
+@functools.lru_cache(maxsize=4)
+def default_models(folder: str | None = None) -> Models:
+    return Models.load(folder)
+
+
+class LearnedPolicy:
+    name = "learned"
+
+    def __init__(self, world, streams, models: Models | None = None, threshold: float = DEFAULT_THRESHOLD,
+                 candidates: int = DEFAULT_CANDIDATES) -> None:
+        self.world, self.streams = world, streams
+        self.models = models if models is not None else default_models()
+        self.threshold, self.candidates = threshold, candidates
+        self._renderer: F.SceneRenderer | None = None
+        self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._ranked: dict[tuple, list[np.ndarray]] = {}
+
+    # ------------------------------------------------------------ the view of a target
+    def view(self, obj: str):
+        """(images, scalars, direction probabilities (5,), embedding) of a box, cached."""
+        v = self._views.get(obj)
+        if v is None:
+            if self._renderer is None:
+                self._renderer = F.SceneRenderer(self.world.spec)
+            size = self.world.sizes[obj]
+            bottom = self.world.spec.bottom(self.world.spec.box(obj))
+            img = self._renderer.height_maps(obj)
+            sc = F.target_scalars(size, bottom)
+            probs, emb = self.models.direction_probs(img[None], sc[None])
+            v = self._views[obj] = (img, sc, probs[0], emb[0])
+        return v
+
+    def direction_scores(self, obj: str) -> dict[str, float]:
+        return {str(d): float(p) for d, p in zip(DIRECTIONS, self.view(obj)[2])}
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------ the Policy protocol
+    def propose(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
+                rng: np.random.Generator) -> Any:
+        if decision.kind == "discrete":
+            ranked = self._rank_directions(step, decision, tried)
+            if not ranked:
+                return None
+            best_p, best = ranked[0]
+            if best_p < self.threshold and len(tried) > 0:
+                return None                       # prune: the search defers, then asks fallback
+            return best
+        return self._next_base(step, decision, bindings, tried, rng)
+
+    def fallback(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
+                 rng: np.random.Generator) -> Any:
+        ranked = self._rank_directions(step, decision, tried)
+        return ranked[0][1] if ranked else None
+
+    # ------------------------------------------------------------ directions
+    def _rank_directions(self, step, decision, tried) -> list[tuple[float, Any]]:
+        untried = [c for c in decision.choices if c not in tried]
+        obj = _object(step)
+        try:
+            scores = self.direction_scores(obj)
+        except (KeyError, AttributeError):
+            return [(1.0, c) for c in untried]    # not a box we know: no opinion, keep the order
+        order = sorted(((scores.get(str(c), 0.0), i, c) for i, c in enumerate(untried)),
+                       key=lambda t: (-t[0], t[1]))
+        return [(p, c) for p, _, c in order]
+
+    # ------------------------------------------------------------ base positions
+    def _next_base(self, step, decision, bindings, tried, rng) -> np.ndarray:
+        obj = _object(step)
+        grasp = _grasp(step, bindings)
+        if grasp is None or self.world.kinds.get(obj) != "box" or decision.dim != 3:
+            return rng.random(decision.dim)
+        key = (obj, grasp.direction, grasp.pose)
+        ranked = self._ranked.get(key)
+        if ranked is None:
+            ranked = self._ranked[key] = self.rank_bases(obj, grasp, rng)
+        seen = {tuple(np.round(np.asarray(t, dtype=float), 9)) for t in tried}
+        for s in ranked:
+            if tuple(np.round(s, 9)) not in seen:
+                return s.copy()
+        return rng.random(3)
+
+    def base_seeds_to_poses(self, obj: str, grasp, seeds: np.ndarray) -> np.ndarray | None:
+        """streams.base_from_seed for many seeds at once: (n, 3) world (x, y, yaw), or None."""
+        from treetamp.streams.pick import YAW_SPREAD
+        from treetamp.world import robot as R
+
+        ring = self.streams.ring(obj, grasp)
+        if ring is None:
+            return None
+        s = np.clip(seeds, 0.0, 1.0)
+        r_min, r_max, centre, spread = ring
+        r = r_min + s[:, 0] * (r_max - r_min)
+        theta = centre + (2 * s[:, 1] - 1) * spread
+        tcp = self.streams.grasp_matrix(obj, grasp)
+        sx, sy = tcp[0, 3] + r * np.cos(theta), tcp[1, 3] + r * np.sin(theta)
+        yaw = theta + math.pi + (2 * s[:, 2] - 1) * YAW_SPREAD
+        yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
+        mx, my = R.MOUNT_XY
+        x = sx - (np.cos(yaw) * mx - np.sin(yaw) * my)
+        y = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
+        return np.stack([x, y, yaw], axis=1)
+
+    def score_bases(self, obj: str, grasp, seeds: np.ndarray) -> np.ndarray:
+        """Predicted probability that sample-base-position and IK succeed, per seed."""
+        poses = self.base_seeds_to_poses(obj, grasp, seeds)
+        if poses is None:
+            return np.zeros(len(seeds))
+        img, sc, _, emb = self.view(obj)
+        feats = F.base_features(img[1], sc, tcp_in_target(self.world, obj, grasp),
+                                to_target_frame(self.world, obj, poses))
+        return self.models.base_probs(emb, sc, DIRECTIONS.index(grasp.direction), feats)
+
+    def rank_bases(self, obj: str, grasp, rng: np.random.Generator) -> list[np.ndarray]:
+        seeds = rng.random((self.candidates, 3))
+        score = self.score_bases(obj, grasp, seeds)
+        order = np.argsort(-score, kind="stable")
+        first, later = [], []
+        for i in order:
+            s = seeds[i]
+            if all(np.max(np.abs(s - t)) >= MIN_SEED_SPREAD for t in first):
+                first.append(s)
+            else:
+                later.append(s)
+        return first + later
+
+
+def _object(step) -> str:
+    inputs = getattr(step, "inputs", None) or getattr(step, "args", ())
+    return str(inputs[0]) if inputs else ""
+
+
+def _grasp(step, bindings):
+    from treetamp.world.types import Grasp
+
+    for name in getattr(step, "inputs", ()):
+        v = bindings.get(name)
+        if isinstance(v, Grasp):
+            return v
+    return None

@@ -1,0 +1,192 @@
+"""`treetamp train DATA --out DIR`: fit the direction CNN and the base MLP with PyTorch (CPU).
+
+Imports torch only here; `export` writes the weights to one .npz that nn.Models runs in NumPy.
+Augmentation: every target is seen in its 4 quarter-turned views (the image rotated, the
+side-direction labels, sizes and base features turned with it: see features.py).
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from treetamp.heuristics import features as F
+from treetamp.heuristics.metrics import binary_metrics
+from treetamp.heuristics.nn import EMBED
+
+
+def _torch():
+    try:
+        import torch
+    except ImportError as exc:                        # pragma: no cover - depends on the install
+        from treetamp.errors import InputError
+
+        raise InputError("training needs PyTorch: pip install torch==2.13.0 (CPU build)", "<train>") from exc
+    return torch
+
+
+def build_models():
+    torch = _torch()
+    nn = torch.nn
+
+    class Trunk(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            ch = (2, 16, 24, 32)
+            for i in range(3):
+                setattr(self, f"conv{i}", nn.Conv2d(ch[i], ch[i + 1], 3, padding=1))
+            self.fc = nn.Linear(32 * 6 * 6, EMBED)
+
+        def forward(self, x):
+            for i in range(3):
+                x = torch.nn.functional.max_pool2d(torch.relu(getattr(self, f"conv{i}")(x)), 2)
+            return torch.relu(self.fc(x.flatten(1)))
+
+    class DirectionNet(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.trunk = Trunk()
+            self.head0 = nn.Linear(EMBED + F.N_HEAD, 64)
+            self.head1 = nn.Linear(64, 5)
+
+        def forward(self, img, scal, return_embedding: bool = False):
+            e = self.trunk(img)
+            out = self.head1(torch.relu(self.head0(torch.cat([e, scal], 1))))
+            return (out, e) if return_embedding else out
+
+    class BaseNet(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.l0 = nn.Linear(EMBED + F.N_SCALARS + 5 + F.N_BASE_FEATURES, 128)
+            self.l1 = nn.Linear(128, 64)
+            self.l2 = nn.Linear(64, 1)
+
+        def forward(self, x):
+            return self.l2(torch.relu(self.l1(torch.relu(self.l0(x)))))[:, 0]
+
+    return DirectionNet, BaseNet
+
+
+def augment_targets(data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(4T images, 4T scalars, 4T direction labels): k = 0..3 quarter turns, k-major."""
+    imgs = data["images"].astype(np.float32)
+    return (np.concatenate([np.rot90(imgs, k, axes=(2, 3)) for k in range(4)]).copy(),
+            np.concatenate([F.rotate_scalars(data["scalars"], k) for k in range(4)]),
+            np.concatenate([F.rotate_labels(data["direction"], k) for k in range(4)]))
+
+
+def base_rows(data, emb4: np.ndarray, scal4: np.ndarray, ks=range(4)) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs of the base MLP (before normalisation of the candidate features) and labels."""
+    T = len(data["scalars"])
+    xs, ys = [], []
+    for k in ks:
+        perm = F.rotate_direction_index(k)
+        t = data["base_target"] + k * T
+        d = perm[data["base_direction"].astype(int)]
+        xs.append((emb4[t], scal4[t], np.eye(5, dtype=np.float32)[d],
+                   F.rotate_base_features(data["base_features"], k)))
+        ys.append(data["base_label"].astype(np.float32))
+    parts = [np.concatenate([x[i] for x in xs]) for i in range(4)]
+    return parts, np.concatenate(ys)
+
+
+def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int = 0, threads: int = 2,
+          log=print) -> dict:
+    torch = _torch()
+    from treetamp.heuristics.datagen import load_dataset
+
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    data = load_dataset(data_dir)
+    T = len(data["scalars"])
+    imgs4, scal4, lab4 = augment_targets(data)
+    head4 = np.stack([F.head_inputs(im, sc) for im, sc in zip(imgs4, scal4)])
+    s_mean, s_std = head4.mean(0), head4.std(0) + 1e-3
+    DirectionNet, BaseNet = build_models()
+    dnet = DirectionNet()
+    opt = torch.optim.Adam(dnet.parameters(), lr=3e-3, weight_decay=1e-5)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs_dir)
+    X = torch.from_numpy(imgs4)
+    S = torch.from_numpy(((head4 - s_mean) / s_std).astype(np.float32))
+    Y = torch.from_numpy(lab4.astype(np.float32))
+    lossf = torch.nn.BCEWithLogitsLoss()
+    log(f"direction network: {T} targets x 4 turns = {len(X)} images, {int(lab4.sum())} feasible of {lab4.size}")
+    for ep in range(epochs_dir):
+        dnet.train()
+        order = torch.from_numpy(rng.permutation(len(X)))
+        tot = 0.0
+        for i in range(0, len(X), 128):
+            idx = order[i:i + 128]
+            opt.zero_grad()
+            loss = lossf(dnet(X[idx], S[idx]), Y[idx])
+            loss.backward()
+            opt.step()
+            tot += float(loss.detach()) * len(idx)
+        sched.step()
+        log(f"  epoch {ep + 1}/{epochs_dir} loss {tot / len(X):.4f} ({time.perf_counter() - t0:.0f} s)")
+    dnet.eval()
+    with torch.no_grad():
+        logits, emb = [], []
+        for i in range(0, len(X), 512):
+            lo, e = dnet(X[i:i + 512], S[i:i + 512], return_embedding=True)
+            logits.append(lo.numpy())
+            emb.append(e.numpy())
+    emb4 = np.concatenate(emb)
+    t_dir = time.perf_counter() - t0
+    # ---- base network on the frozen embedding
+    (e, sc, oh, bf), yb = base_rows(data, emb4, scal4)
+    b_mean, b_std = bf.mean(0), bf.std(0) + 1e-3
+    xb = np.concatenate([e, (sc - s_mean[:9]) / s_std[:9], oh, (bf - b_mean) / b_std], axis=1).astype(np.float32)
+    bnet = BaseNet()
+    XB, YB = torch.from_numpy(xb), torch.from_numpy(yb)
+    pos = float(yb.mean())
+    lossb = torch.nn.BCEWithLogitsLoss()
+    optb = torch.optim.Adam(bnet.parameters(), lr=2e-3, weight_decay=1e-5)
+    schedb = torch.optim.lr_scheduler.CosineAnnealingLR(optb, epochs_base)
+    log(f"base network: {len(yb) // 4} samples x 4 turns, {100 * pos:.1f} % feasible")
+    for ep in range(epochs_base):
+        bnet.train()
+        order = torch.from_numpy(rng.permutation(len(XB)))
+        tot = 0.0
+        for i in range(0, len(XB), 512):
+            idx = order[i:i + 512]
+            optb.zero_grad()
+            loss = lossb(bnet(XB[idx]), YB[idx])
+            loss.backward()
+            optb.step()
+            tot += float(loss.detach()) * len(idx)
+        schedb.step()
+        log(f"  epoch {ep + 1}/{epochs_base} loss {tot / len(XB):.4f} ({time.perf_counter() - t0:.0f} s)")
+    bnet.eval()
+    elapsed = time.perf_counter() - t0
+    with torch.no_grad():
+        pb = torch.sigmoid(bnet(XB[: len(XB) // 4])).numpy()
+    pd = 1 / (1 + np.exp(-np.concatenate(logits)[:T])) * (data["scalars"][:, 4:9] > 0.5)
+    train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
+                     "base_position": binary_metrics(yb[: len(yb) // 4], pb)}
+    meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION,
+            "train_data": str(data_dir), "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
+            "train_scenes": int(len(data["scenes"])), "train_targets": int(T),
+            "train_direction_labels": int(data["direction"].size), "train_base_labels": int(len(yb) // 4),
+            "train_seconds": round(elapsed, 1), "direction_seconds": round(t_dir, 1),
+            "epochs": {"direction": epochs_dir, "base": epochs_base}, "torch": torch.__version__,
+            "torch_seed": seed, "train_metrics": train_metrics}
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    export(dnet, bnet, s_mean, s_std, b_mean, b_std, meta, out / "heuristics.npz")
+    (out / "train_report.json").write_text(json.dumps(meta, indent=2) + "\n")
+    log(f"trained in {elapsed:.0f} s; train metrics {train_metrics}; wrote {out / 'heuristics.npz'}")
+    return meta
+
+
+def export(dnet, bnet, s_mean, s_std, b_mean, b_std, meta: dict, path) -> None:
+    """All weights (PyTorch names, prefixed dir./base.) and normalisation in one .npz."""
+    arrays = {f"dir.{k}": v.detach().cpu().numpy().astype(np.float32) for k, v in dnet.state_dict().items()}
+    arrays.update({f"base.{k}": v.detach().cpu().numpy().astype(np.float32) for k, v in bnet.state_dict().items()})
+    arrays.update(scalar_mean=np.asarray(s_mean, np.float32), scalar_std=np.asarray(s_std, np.float32),
+                  base_mean=np.asarray(b_mean, np.float32), base_std=np.asarray(b_std, np.float32))
+    np.savez(path, meta=np.array(json.dumps(meta)), **arrays)

@@ -1,0 +1,63 @@
+"""Exported (NumPy) and PyTorch networks give the same outputs; metrics; the shipped file loads."""
+import numpy as np
+import pytest
+
+from treetamp.heuristics import features as F
+from treetamp.heuristics.metrics import auroc, binary_metrics
+from treetamp.heuristics.nn import MODELS, Models
+
+
+def test_auroc():
+    assert auroc([0, 0, 1, 1], [0.1, 0.4, 0.35, 0.8]) == pytest.approx(0.75)
+    assert auroc([0, 1], [0.5, 0.5]) == pytest.approx(0.5)
+    assert auroc([1, 1], [0.2, 0.3]) is None
+    m = binary_metrics([0, 1, 1], [0.2, 0.7, 0.4])
+    assert m == {"accuracy": pytest.approx(0.6667), "auroc": 1.0, "n": 3}
+
+
+def test_exported_equals_pytorch(tmp_path):
+    torch = pytest.importorskip("torch", reason="PyTorch is only installed for training "
+                                                "(pip install torch==2.13.0); the planner runs NumPy")
+    from treetamp.heuristics.train import build_models, export
+
+    torch.manual_seed(1)
+    DirectionNet, BaseNet = build_models()
+    d, b = DirectionNet().eval(), BaseNet().eval()
+    rng = np.random.default_rng(0)
+    s_mean, s_std = rng.normal(size=F.N_HEAD).astype(np.float32), rng.uniform(0.5, 2, F.N_HEAD).astype(np.float32)
+    b_mean, b_std = rng.normal(size=F.N_BASE_FEATURES).astype(np.float32), rng.uniform(0.5, 2, F.N_BASE_FEATURES).astype(np.float32)
+    export(d, b, s_mean, s_std, b_mean, b_std, {"test": True}, tmp_path / "heuristics.npz")
+    m = Models.load(tmp_path)
+    imgs = rng.uniform(-0.8, 0.3, (3, 2, F.RES, F.RES)).astype(np.float32)
+    sc = rng.uniform(0, 1, (3, 9)).astype(np.float32)
+    sc[:, 4:9] = 1.0
+    head = np.stack([F.head_inputs(i, s) for i, s in zip(imgs, sc)])
+    with torch.no_grad():
+        lo, e = d(torch.from_numpy(imgs), torch.from_numpy((head - s_mean) / s_std), return_embedding=True)
+    emb = m.embed(imgs)
+    assert np.allclose(emb, e.numpy(), atol=1e-4)
+    assert np.allclose(m.direction_logits(emb, head), lo.numpy(), atol=1e-4)
+    probs, _ = m.direction_probs(imgs, sc)
+    assert np.allclose(probs, 1 / (1 + np.exp(-lo.numpy())), atol=1e-5)
+    feats = rng.normal(size=(7, F.N_BASE_FEATURES)).astype(np.float32)
+    dirs = np.array([0, 1, 2, 3, 4, 0, 1])
+    t = np.array([0, 1, 2, 0, 1, 2, 0])
+    x = np.concatenate([emb[t], (sc[t] - s_mean[:9]) / s_std[:9], np.eye(5, dtype=np.float32)[dirs],
+                        (feats - b_mean) / b_std], 1)
+    with torch.no_grad():
+        ref = b(torch.from_numpy(x)).numpy()
+    assert np.allclose(m.base_logits(emb[t], sc[t], dirs, feats), ref, atol=1e-4)
+
+
+def test_shipped_models_load_without_torch():
+    import subprocess
+    import sys
+
+    code = ("import sys; from treetamp.heuristics.nn import Models; m = Models.load(); "
+            "import numpy as np; p, e = m.direction_probs(np.zeros((1, 2, 48, 48), np.float32), "
+            "np.array([[0.05, 0.05, 0.12, 0.7, 1, 1, 1, 1, 1]], np.float32)); "
+            "assert p.shape == (1, 5) and 'torch' not in sys.modules; print('ok')")
+    assert (MODELS / "heuristics.npz").exists()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert (MODELS / "MODEL_CARD.md").exists()

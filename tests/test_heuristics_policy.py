@@ -1,0 +1,121 @@
+"""LearnedPolicy: ordering, pruning that never removes the last option, best-first bases."""
+import numpy as np
+import pytest
+
+from treetamp.heuristics.policy import LearnedPolicy
+from treetamp.search.interfaces import Decision
+from treetamp.skeleton.types import StreamStep
+from treetamp.streams.pick import DIRECTIONS, PickStreams
+from treetamp.world.scenario import Box, SceneSpec, Table
+from treetamp.world.sim import World
+
+DIRS = Decision("discrete", tuple(DIRECTIONS))
+STEP = StreamStep("sample-grasp-direction", ("box0",), ("#d0",))
+BASE = Decision("continuous", dim=3)
+BSTEP = StreamStep("sample-base-position", ("box0", "p-box0", "#d0", "#g0"), ("#q0",))
+
+
+class FakeModels:
+    """Direction probabilities fixed; base score = 1 - seed[0] (near the target is better)."""
+
+    def __init__(self, probs):
+        self.probs = np.asarray(probs, dtype=np.float64)
+
+    def direction_probs(self, images, scalars):
+        return self.probs[None], np.zeros((1, 64), np.float32)
+
+    def base_probs(self, emb, scalars, direction, feats):
+        return 1.0 - self._seeds[:, 0]
+
+
+@pytest.fixture()
+def world():
+    spec = SceneSpec("p", "test", (-1.5, 0.0, 0.0), (Table("table1", (0.0, 0.0), (1.0, 0.8, 0.7)),), (),
+                     (Box("box0", "table1", (0.43, 0.0, 0.0), (0.05, 0.05, 0.12)),), "(Holding box0)")
+    with World(spec) as w:
+        yield w
+
+
+def _policy(world, probs, threshold=0.2):
+    pol = LearnedPolicy(world, PickStreams(world), models=FakeModels(probs), threshold=threshold)
+    return pol
+
+
+def test_order_and_prune_never_the_last(world):
+    pol = _policy(world, [0.9, 0.05, 0.6, 0.01, 0.3])
+    rng = np.random.default_rng(0)
+    tried = []
+    got = []
+    while True:
+        c = pol.propose(STEP, DIRS, {}, tried, rng)
+        if c is None:
+            break
+        got.append(str(c))
+        tried.append(c)
+    assert got == ["+z", "-x", "-y"]            # best first; +x (0.05) and +y (0.01) pruned
+    # the search defers the node; fallback hands out the pruned ones, best first
+    assert str(pol.fallback(STEP, DIRS, {}, tried, rng)) == "+x"
+    tried.append(pol.fallback(STEP, DIRS, {}, tried, rng))
+    assert str(pol.fallback(STEP, DIRS, {}, tried, rng)) == "+y"
+    tried.append(pol.fallback(STEP, DIRS, {}, tried, rng))
+    assert pol.fallback(STEP, DIRS, {}, tried, rng) is None
+    assert pol.propose(STEP, DIRS, {}, tried, rng) is None
+
+
+def test_all_below_threshold_still_proposes_one(world):
+    pol = _policy(world, [0.0, 0.0, 0.0, 0.0, 0.0])
+    rng = np.random.default_rng(0)
+    first = pol.propose(STEP, DIRS, {}, [], rng)
+    assert first is not None                      # never prunes everything
+    assert pol.propose(STEP, DIRS, {}, [first], rng) is None
+    assert pol.fallback(STEP, DIRS, {}, [first], rng) not in (None, first)
+
+
+def test_bases_best_first_and_distinct(world):
+    streams = PickStreams(world)
+    pol = LearnedPolicy(world, streams, models=FakeModels([1, 1, 1, 1, 1]))
+    orig = pol.score_bases
+
+    def score(obj, grasp, seeds):
+        pol.models._seeds = seeds
+        return orig(obj, grasp, seeds)
+
+    pol.score_bases = score
+    g = streams.grasp("box0", DIRECTIONS[1])
+    rng = np.random.default_rng(0)
+    tried = []
+    for _ in range(6):
+        s = pol.propose(BSTEP, BASE, {"#g0": g}, tried, rng)
+        assert s.shape == (3,) and np.all((s >= 0) & (s <= 1))
+        assert all(np.max(np.abs(s - t)) > 0 for t in tried)
+        tried.append(s)
+    assert tried[0][0] < 0.05                     # the best of 128 candidates comes first
+    assert tried[0][0] <= min(t[0] for t in tried[1:])
+
+
+def test_vectorised_seed_mapping_matches_the_stream(world):
+    streams = PickStreams(world)
+    pol = LearnedPolicy(world, streams, models=FakeModels([1, 1, 1, 1, 1]))
+    rng = np.random.default_rng(1)
+    for d in DIRECTIONS:
+        g = streams.grasp("box0", d)
+        seeds = rng.random((5, 3))
+        poses = pol.base_seeds_to_poses("box0", g, seeds)
+        for s, q in zip(seeds, poses):
+            ref = streams.base_from_seed("box0", g, s)
+            assert np.allclose(q, ref.as_tuple(), atol=2e-6)
+
+
+def test_shipped_models_decide_fast(world):
+    import time
+
+    pol = LearnedPolicy(world, PickStreams(world))
+    rng = np.random.default_rng(0)
+    pol.propose(STEP, DIRS, {}, [], rng)           # renders the view and runs the CNN once
+    t0 = time.perf_counter()
+    for _ in range(100):
+        pol.propose(STEP, DIRS, {}, [], rng)
+    assert (time.perf_counter() - t0) / 100 < 0.002
+    scores = pol.direction_scores("box0")
+    assert set(scores) == {str(d) for d in DIRECTIONS} and all(0 <= v <= 1 for v in scores.values())
+    pol.close()
