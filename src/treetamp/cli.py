@@ -188,10 +188,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.add_argument("--tree", metavar="FILE", help="write the final search tree as JSON")
     from treetamp.viz.cli import add_tree_parser, attach_replay_options
+    from treetamp.viz.features_plot import add_features_parser
 
     attach_replay_options(p)
     p.set_defaults(func=cmd_solve)
     add_tree_parser(sub)
+    add_features_parser(sub)
 
     from treetamp.bench.cli import add_bench_parser, add_report_parser
     from treetamp.heuristics.cli import add_datagen_parser, add_eval_parser, add_train_parser
