@@ -211,3 +211,34 @@ class StreamFile:
             if s.name == name:
                 return s
         raise KeyError(name)
+
+
+def subformulas(f: Formula):
+    """`f` and every formula inside it, outermost first."""
+    yield f
+    if isinstance(f, Not):
+        yield from subformulas(f.arg)
+    elif isinstance(f, (And, Or)):
+        for p in f.parts:
+            yield from subformulas(p)
+    elif isinstance(f, Imply):
+        yield from subformulas(f.condition)
+        yield from subformulas(f.consequence)
+    elif isinstance(f, (Exists, Forall)):
+        yield from subformulas(f.body)
+
+
+def subeffects(effects: tuple[Effect, ...]):
+    """Every effect, nested ones (inside `when` and `forall`) included."""
+    for e in effects:
+        yield e
+        if isinstance(e, (When, ForallEffect)):
+            yield from subeffects(e.effects)
+
+
+def action_formulas(action: Action):
+    """Every formula of an action: its precondition and the conditions of its `when`s."""
+    yield from subformulas(action.precondition)
+    for e in subeffects(action.effects):
+        if isinstance(e, When):
+            yield from subformulas(e.condition)

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from treetamp.lang.ast import Action, Atom, Axiom, Domain, Param, Problem, StreamFile
+from treetamp.lang.ast import (Action, Atom, Axiom, Domain, Exists, Forall, ForallEffect, Imply,
+                               Not, Or, Param, Problem, StreamFile, When, action_formulas, subeffects,
+                               subformulas)
 from treetamp.lang.reader import Reader, keyword_args, sections
 from treetamp.lang.sexpr import SList, Sym, parse_sexpr
 
@@ -109,20 +111,25 @@ def _axiom(sec: SList, reader: Reader) -> Axiom:
 
 def _lax_requirements(reader: Reader, reqs: list[str], actions, axioms, node) -> None:
     """PDDLStream's domains use features without declaring them: warn, don't fail."""
-    text = repr(actions) + repr(axioms)
-    needs = {":derived-predicates": bool(axioms), ":equality": "predicate='='" in text,
-             ":conditional-effects": "When(" in text,
-             ":existential-preconditions": "Exists(" in text,
-             ":universal-preconditions": "Forall(" in text or "ForallEffect(" in text,
-             ":negative-preconditions": "Not(" in text}
+    formulas = [f for a in actions for f in action_formulas(a)]
+    formulas += [f for ax in axioms for f in subformulas(ax.body)]
+    effects = [e for a in actions for e in subeffects(a.effects)]
+    used = {type(f) for f in formulas} | {type(e) for e in effects}
+    needs = {":derived-predicates": bool(axioms),
+             ":equality": any(isinstance(f, Atom) and f.predicate == "=" for f in formulas),
+             ":conditional-effects": When in used,
+             ":disjunctive-preconditions": Or in used or Imply in used,
+             ":existential-preconditions": Exists in used,
+             ":universal-preconditions": Forall in used or ForallEffect in used,
+             ":negative-preconditions": Not in used}
     have = set(reqs)
     if ":adl" in have:
         have |= {":equality", ":conditional-effects", ":existential-preconditions",
-                 ":universal-preconditions", ":negative-preconditions"}
+                 ":universal-preconditions", ":negative-preconditions", ":disjunctive-preconditions"}
     if ":quantified-preconditions" in have:
         have |= {":existential-preconditions", ":universal-preconditions"}
-    for req, used in needs.items():
-        if used and req not in have:
+    for req, needed in needs.items():
+        if needed and req not in have:
             reader.warn(f"the domain uses {req} without declaring it in :requirements", node)
 
 

@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 
 from dataclasses import replace
 
-from treetamp.lang.ast import And, Atom, Domain, Not, Problem, StreamFile
+from treetamp.lang.ast import (And, Atom, Domain, Not, Problem, StreamFile, When, subeffects,
+                               subformulas)
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
 from treetamp.skeleton.instantiate import instantiate, optimistic_problem
 from treetamp.skeleton.kstar import top_k
@@ -79,7 +80,8 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
 
 def needs_blind(domain: Domain) -> bool:
     """Axioms or conditional effects rule out LM-cut in Fast Downward."""
-    return bool(domain.axioms) or "When(" in repr(domain.actions)
+    return bool(domain.axioms) or any(isinstance(e, When) for a in domain.actions
+                                      for e in subeffects(a.effects))
 
 
 def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
@@ -89,17 +91,11 @@ def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
     The guard is `(not GOAL)` in every precondition; goal objects become domain constants so
     the domain may name them. Fast Downward splits the disjunction this makes into operators.
     """
-    goal_objects = {a for a in _terms(problem.goal) if not a.startswith("?")}
+    goal_objects = {a for f in subformulas(problem.goal) if isinstance(f, Atom)
+                    for a in f.args if not a.startswith("?")}
     constants = domain.constants + tuple(o for o in problem.objects if o.name in goal_objects)
     objects = tuple(o for o in problem.objects if o.name not in goal_objects)
     actions = tuple(replace(a, precondition=And((a.precondition, Not(problem.goal))))
                     for a in domain.actions)
     return replace(domain, constants=constants, actions=actions), replace(problem, objects=objects)
 
-
-def _terms(f) -> set[str]:
-    if isinstance(f, Atom):
-        return set(f.args)
-    children = getattr(f, "parts", None) or [getattr(f, x) for x in ("arg", "body", "condition", "consequence")
-                                             if hasattr(f, x)]
-    return set().union(*(_terms(c) for c in children)) if children else set()
