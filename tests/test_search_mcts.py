@@ -41,7 +41,8 @@ def test_unsolvable_problem_ends_early_with_failures_counted():
     clock = FakeClock()
     runner = pick_runner(base_ok=False, clock=clock, run_cost_s=0.01)
     res = search([pick_skeleton()], runner, RandomPolicy(), np.random.default_rng(5),
-                 config=SearchConfig(max_continuous_children=10), time_limit=1e6, clock=clock)
+                 config=SearchConfig(max_continuous_children=10, cap_doublings=0), time_limit=1e6,
+                 clock=clock)
     assert not res.solved and res.plan == [] and res.bindings == {}
     assert res.stop_reason == "exhausted"
     assert res.time_s < 10.0                       # far from the budget
@@ -58,7 +59,7 @@ def test_unsolvable_problem_ends_early_with_failures_counted():
 def test_deterministic_transitions_are_not_retried():
     runner = pick_runner(base_ok=False, deterministic=frozenset({"sample-grasp"}))
     res = search([pick_skeleton()], runner, RandomPolicy(), np.random.default_rng(5),
-                 config=SearchConfig(max_continuous_children=10))
+                 config=SearchConfig(max_continuous_children=10, cap_doublings=0))
     assert res.stop_reason == "exhausted"
     assert res.failures == Counter({("sample-grasp", "blocked"): 4,
                                     ("sample-base-position", "no-base-pose"): 10})
@@ -305,3 +306,25 @@ def test_pruned_directions_are_deferred_not_lost(with_fallback):
         assert order[2:] == ["+Y", "-X", "+X"] and policy.fallbacks == order[2:]
     else:                                       # decision order among the pruned ones
         assert order[2:] == ["+X"]
+
+
+class LateGoodSeed:
+    """+X first; base seeds that collide for the first 10 tries, then a free one."""
+
+    name = "late"
+
+    def propose(self, step, decision, bindings, tried, rng):
+        if decision.kind == "discrete":
+            return next(d for d in ("+X", "+Z", "-X", "+Y", "-Y") if d not in tried)
+        return np.array([0.9 if len(tried) < 10 else 0.1, 0.5, 0.5])
+
+
+@pytest.mark.parametrize("doublings, solved", [(0, False), (1, True)])
+def test_a_capped_decision_is_reopened_with_a_doubled_cap(doublings, solved):
+    cfg = SearchConfig(max_continuous_children=10, cap_doublings=doublings)
+    res = search([pick_skeleton()], pick_runner(good_direction="+X", ik_fail_p=0.0), LateGoodSeed(),
+                 np.random.default_rng(0), config=cfg)
+    assert res.solved is solved
+    assert res.stop_reason == ("solved" if solved else "exhausted")
+    # three grasp retries (the runner is not deterministic), each with 10 colliding seeds
+    assert res.failures[("sample-base-position", "base-collision")] == 30

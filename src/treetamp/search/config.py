@@ -11,6 +11,7 @@
 | motion_cost_floor       | 1.0     | "small eps"           | -                                      |
 | max_transition_tries    | 3       | unbounded             | unbounded                              |
 | max_continuous_children | 40      | unbounded             | unbounded                              |
+| cap_doublings           | 2       | (no cap)              | (no cap)                               |
 
 Why these defaults:
 - ucb_c = 0.1: failure rewards live in [0, 0.2) (eq. 2 with the floor below), so with
@@ -33,6 +34,10 @@ Why these defaults:
   40, not 10: near a table edge most of the reach ring lies inside the table, so a base
   decision needs many cheap rejected seeds (~0.2 ms each) to find the few usable ones;
   with 10, 1 of 20 generated `blocked` scenes ran out of bases (seed 0, 20 scenes).
+- cap_doublings = 2: when the caps made everything dead, the cap doubles (40 -> 80 -> 160)
+  and the capped nodes come back to life: complete in the limit for scenes where only a
+  sliver of the reach ring works (blocked-0-017: 32 of 40 random bases collide), while an
+  unreachable target still ends with "no plan" after 5 x 160 cheap base rejections.
 """
 from __future__ import annotations
 
@@ -58,6 +63,9 @@ class SearchConfig:
     max_transition_tries: int = 3
     # A continuous decision node holds at most this many children (None: unbounded).
     max_continuous_children: int | None = 40
+    # When every branch is dead and some continuous decision was closed by the cap alone,
+    # double the cap and go on, at most this many times (0: stop at the first "exhausted").
+    cap_doublings: int = 2
     # Stop at the first complete plan (the paper), or keep improving until the budget ends.
     stop_at_first_plan: bool = True
     # Optional iteration cap, on top of the time budget (tests, benchmarks of equal work).

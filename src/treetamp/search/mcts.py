@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Iterable, Iterator, Literal
 
 import numpy as np
@@ -15,7 +15,7 @@ from treetamp.search.failures import FailureLog
 from treetamp.search.interfaces import Failure, Policy, StepRunner
 from treetamp.search.nodes import Node
 from treetamp.search.plan import PlanStep, best_success, extract_plan, mark_plan_path
-from treetamp.search.tree import backup, child_select, expand_test
+from treetamp.search.tree import backup, child_select, expand_test, refresh
 from treetamp.search.ucb import select_ucb
 from treetamp.skeleton.types import Skeleton
 
@@ -75,6 +75,26 @@ def _descend(node: Node, ex: Expander, config: SearchConfig, path: list[Node]) -
         node = nxt
 
 
+def _widen_caps(root: Node, config: SearchConfig, rounds: int) -> SearchConfig | None:
+    """Every branch is dead. If a continuous decision was closed only by its cap, double the
+    cap and revive what that reopens, so the search stays complete in the limit while an
+    impossible problem still ends (after `cap_doublings` rounds). None: nothing to reopen."""
+    cap = config.max_continuous_children
+    if cap is None or rounds >= config.cap_doublings:
+        return None
+    capped = any(n.kind == "decision" and n.segment is not None and n.segment.decision is not None
+                 and n.segment.decision.kind == "continuous" and not n.exhausted
+                 and len(n.children) >= cap for n in root.walk())
+    if not capped:
+        return None
+    wider = replace(config, max_continuous_children=cap * 2)
+    for node in reversed(list(root.walk())):       # children before their parents
+        if node.kind != "root":
+            refresh(node, wider)
+    root.alive = any(c.alive for c in root.children)
+    return wider if root.alive else None
+
+
 class _Skeletons:
     """The lazy skeleton source: pulled one at a time, cheapest first as the caller orders them."""
 
@@ -109,6 +129,7 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
     iterations = 0
     stop: StopReason = "time"
     limit = math.inf if time_limit is None else time_limit
+    rounds = 0                      # times the continuous cap was doubled (cap_doublings)
 
     while True:
         if config.max_iterations is not None and iterations >= config.max_iterations:
@@ -125,8 +146,13 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
         if branch is None:
             alive = root.alive_children()
             if not alive:
-                stop = "exhausted"
-                break
+                wider = _widen_caps(root, config, rounds)
+                if wider is None:
+                    stop = "exhausted"
+                    break
+                config, rounds = wider, rounds + 1
+                ex.config = config
+                continue
             branch = select_ucb(alive, root.visits + 1, config.root_ucb_c)
         root.visits += 1
         iterations += 1
@@ -141,8 +167,12 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
                 stop = "solved"
                 break
         if not root.alive:
-            stop = "exhausted"
-            break
+            wider = _widen_caps(root, config, rounds)
+            if wider is None:
+                stop = "exhausted"
+                break
+            config, rounds = wider, rounds + 1
+            ex.config = config
 
     best = best_success(successes)
     if best is not None:
