@@ -19,17 +19,19 @@ import time
 def _patch_learned() -> None:
     """Until planner.make_policy builds LearnedPolicy itself: give solve() one that finds the
     World and PickStreams that solve() creates (a PickStreams subclass registers itself)."""
+    import inspect
+
     import treetamp.planner as planner
     import treetamp.streams.pick as pick
     from treetamp.errors import InputError
 
+    if len(inspect.signature(planner.make_policy).parameters) >= 3:
+        return                                     # make_policy(name, world, streams) builds LearnedPolicy
     try:
         planner.make_policy("learned")
         return                                     # wired: nothing to patch
     except InputError:
         pass
-    except TypeError:
-        return                                     # make_policy(name, world, streams): wired
     from treetamp.heuristics.policy import LearnedPolicy
 
     current: dict = {}

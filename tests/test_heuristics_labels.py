@@ -54,3 +54,35 @@ def test_labels_are_deterministic():
     a, b = label_scene(spec, seed=3), label_scene(spec, seed=3)
     assert np.array_equal(a.direction, b.direction) and np.array_equal(a.base_label, b.base_label)
     assert np.allclose(a.base_seed, b.base_seed)
+
+
+def test_dense_sweep_is_the_stratified_grid():
+    from treetamp.heuristics.labels import DENSE_SWEEP
+
+    cells = {(int(r * 8), int(a * 16), int(y * 3)) for r, a, y in DENSE_SWEEP}
+    assert len(DENSE_SWEEP) == len(cells) == 8 * 16 * 3          # every cell of the grid once
+    first = {(int(r * 8), int(a * 16)) for r, a, _ in DENSE_SWEEP[:96]}
+    assert len(first) > 48                                        # the shuffled order spreads early
+
+
+def test_dense_sweep_known_answers():
+    from treetamp.heuristics.labels import _rng, dense_feasible
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+
+    edge = _spec([Box("box0", "table1", (0.43, 0.0, 0.0), (0.05, 0.05, 0.12))])
+    with World(edge) as w:
+        ok, why = dense_feasible(w, PickStreams(w), "box0", DIRECTIONS[IDX["+x"]], _rng("k", "box0", 1, 0))
+        assert ok and why == "ok"
+    centre = _spec([Box("box0", "table1", (0.0, 0.0, 0.0), (0.05, 0.05, 0.12))], table=(2.6, 2.6, 0.7))
+    with World(centre) as w:
+        ok, why = dense_feasible(w, PickStreams(w), "box0", DIRECTIONS[IDX["+z"]], _rng("k", "box0", 0, 0))
+        assert not ok and why == "base"
+
+
+def test_direction_labels_do_not_depend_on_the_label_seed():
+    # the label's stability: other random bases and IK restarts give the same answers
+    spec = _spec([Box("box0", "table1", (0.43, 0.0, 0.0), (0.05, 0.05, 0.12))])
+    a, b = label_scene(spec, seed=0), label_scene(spec, seed=7)
+    assert np.array_equal(a.direction, b.direction)
+    assert a.direction[0].tolist() == [1, 1, 1, 1, 1]      # a small box at the edge: every side

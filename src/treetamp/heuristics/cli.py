@@ -30,6 +30,9 @@ def add_datagen_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, required=True, help="scene seed: generate_scenes(family, N, seed)")
     p.add_argument("--label-seed", type=int, default=0, help="seed of the labelling streams' generators")
     p.add_argument("--workers", type=_positive, default=2)
+    p.add_argument("--dense-bases", type=_positive, default=None,
+                   help="bases of the dense sweep before a 0 direction label (default: all 384)")
+    p.add_argument("--dense-ik-tries", type=_positive, default=2, help="IK calls per dense-sweep base")
     p.add_argument("--out", required=True, help="dataset folder (a re-run resumes it)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_datagen)
@@ -47,7 +50,8 @@ def _datagen(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder", str(out))
     m = datagen(args.families, args.scenes, args.seed, out, workers=args.workers, label_seed=args.label_seed,
-                quiet=args.quiet)
+                quiet=args.quiet, dense_bases=args.dense_bases,
+                dense_ik_tries=args.dense_ik_tries)
     print(f"{m['shards']} labelled scenes in {out} ({m['scenes_labelled_this_run']} this run, "
           f"{m['elapsed_s']} s)")
     return 0

@@ -34,12 +34,12 @@ def versions() -> dict[str, str]:
 
 
 def _job(args) -> tuple[str, int, int, float]:
-    family, seed, index, count, label_seed, out = args
+    family, seed, index, count, label_seed, out, n_dense, ik_tries = args
     from treetamp.world.generate import generate_scenes
 
     spec = generate_scenes(family, count, seed)[index]
     t0 = time.perf_counter()
-    lab = L.label_scene(spec, label_seed)
+    lab = L.label_scene(spec, label_seed, dense=L.DENSE_SWEEP[:n_dense], dense_ik_tries=ik_tries)
     arrays = lab.arrays()
     arrays.update(scene=np.array(spec.name), family=np.array(family), scene_seed=np.array(seed),
                   scene_index=np.array(index), label_seed=np.array(label_seed))
@@ -51,8 +51,10 @@ def _job(args) -> tuple[str, int, int, float]:
 
 
 def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed: int = 0,
-            quiet: bool = False) -> dict:
-    """Label `scenes` scenes per family from generate_scenes(family, scenes, seed + k) ..."""
+            quiet: bool = False, dense_bases: int | None = None, dense_ik_tries: int = L.DENSE_IK_TRIES) -> dict:
+    """Label `scenes` scenes per family from generate_scenes(family, scenes, seed) ...
+    dense_bases: the first so many seeds of labels.DENSE_SWEEP for a 0 label (default all)."""
+    n_dense = len(L.DENSE_SWEEP) if dense_bases is None else int(dense_bases)
     out = Path(out)
     (out / "shards").mkdir(parents=True, exist_ok=True)
     for tmp in (out / "shards").glob("*.tmp.npz"):
@@ -60,6 +62,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     manifest = {"format": "treetamp-heuristics-dataset/1", "families": list(families), "scenes_per_family": scenes,
                 "scene_seed": seed, "label_seed": label_seed, "generator": "treetamp.world.generate.generate_scenes"
                 "(family, scenes, scene_seed)", "random_bases": L.RANDOM_BASES, "sweep_bases": len(L.SWEEP),
+                "dense_sweep_bases": n_dense, "dense_ik_tries": dense_ik_tries,
                 "image": {"res": F.RES, "fine_window_m": F.FINE_WINDOW, "coarse_window_m": F.COARSE_WINDOW},
                 "versions": versions(), "command": " ".join(sys.argv)}
     old = out / "manifest.json"
@@ -71,7 +74,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
         for i in range(scenes):
             name = f"{fam}-{seed}-{i:03d}"
             if not (out / "shards" / f"{name}.npz").exists():
-                jobs.append((fam, seed, i, scenes, label_seed, str(out)))
+                jobs.append((fam, seed, i, scenes, label_seed, str(out), n_dense, dense_ik_tries))
     total = len(families) * scenes
     bar = Progress(total, "labelling scenes", done=total - len(jobs), quiet=quiet)
     t0 = time.perf_counter()
@@ -95,7 +98,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     manifest["scenes_labelled_this_run"] = len(jobs)
     manifest["shards"] = len(list((out / "shards").glob("*.npz")))
     manifest["runs"] = runs + [{"families": list(families), "scenes_per_family": scenes, "scene_seed": seed,
-                                "label_seed": label_seed, "labelled": len(jobs), "elapsed_s": manifest["elapsed_s"]}]
+                                "label_seed": label_seed, "dense_sweep_bases": n_dense, "labelled": len(jobs), "elapsed_s": manifest["elapsed_s"]}]
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
     return manifest
 
@@ -128,3 +131,83 @@ def load_dataset(path) -> dict[str, np.ndarray]:
     data["scenes"] = np.array([s for s, _ in scenes])
     data["scene_seeds"] = np.array(sorted({s for _, s in scenes}))
     return data
+
+
+def _relabel_job(args) -> tuple[str, int, int, float]:
+    """Upgrade one version-1 shard to the version-2 direction labels: run the dense sweep
+    (labels.dense_feasible) on its 0 labels whose reason is "base" or "ik". What label_scene
+    computes for version 2, without re-rendering or re-sampling what version 1 already did."""
+    src, dst, n_dense, ik_tries = args
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.generate import generate_scenes
+    from treetamp.world.sim import World
+    from treetamp.world.types import DIRECTIONS
+
+    t0 = time.perf_counter()
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    fam, seed, index = str(arrays["family"]), int(arrays["scene_seed"]), int(arrays["scene_index"])
+    label_seed = int(arrays["label_seed"])
+    spec = generate_scenes(fam, index + 1, seed)[index]
+    assert spec.name == str(arrays["scene"]), (spec.name, arrays["scene"])
+    direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
+    todo = [(t, d) for t in range(direction.shape[0]) for d in range(5)
+            if direction[t, d] == 0 and L.REASONS[reason[t, d]] in ("base", "ik")]
+    flipped = 0
+    if todo:
+        world = World(spec)
+        try:
+            streams = PickStreams(world)
+            for t, d in todo:
+                obj = str(arrays["targets"][t])
+                ok, why = L.dense_feasible(world, streams, obj, DIRECTIONS[d],
+                                           L._rng(spec.name, obj, d, label_seed, "|dense"),
+                                           L.DENSE_SWEEP[:n_dense], ik_tries)
+                if ok:
+                    direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
+                    flipped += 1
+                elif L.REASONS[reason[t, d]] == "base":
+                    reason[t, d] = L.REASONS.index(why)
+        finally:
+            world.close()
+    arrays.update(direction=direction, reason=reason, label_version=np.array(L.LABEL_VERSION),
+                  dense_bases=np.array(n_dense), dense_ik_tries=np.array(ik_tries))
+    path = Path(dst)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+    return str(arrays["scene"]), len(todo), flipped, time.perf_counter() - t0
+
+
+def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | None = None,
+            ik_tries: int = L.DENSE_IK_TRIES) -> dict:
+    """Copy dataset folder src to dst with its direction labels upgraded to LABEL_VERSION 2
+    (resumes: finished shards in dst are kept). dense_bases: the first so many seeds of
+    labels.DENSE_SWEEP (default all)."""
+    n_dense = len(L.DENSE_SWEEP) if dense_bases is None else int(dense_bases)
+    src, dst = Path(src), Path(dst)
+    (dst / "shards").mkdir(parents=True, exist_ok=True)
+    jobs = [(str(f), str(dst / "shards" / f.name), n_dense, ik_tries) for f in sorted((src / "shards").glob("*.npz"))
+            if not f.name.endswith(".tmp.npz") and not (dst / "shards" / f.name).exists()]
+    bar = Progress(len(jobs), "relabelling scenes", quiet=quiet)
+    t0 = time.perf_counter()
+    n_todo = n_flip = 0
+    pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
+    try:
+        for name, nt, nf, _dt in (pool.imap_unordered(_relabel_job, jobs) if pool else map(_relabel_job, jobs)):
+            n_todo, n_flip = n_todo + nt, n_flip + nf
+            bar.update(1, f"{name} {nf}/{nt} flipped")
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+        bar.close()
+    m = json.loads((src / "manifest.json").read_text()) if (src / "manifest.json").exists() else {}
+    m.setdefault("relabels", []).append({"from": str(src), "label_version": L.LABEL_VERSION,
+                                         "dense_sweep_bases": n_dense, "dense_ik_tries": ik_tries,
+                                         "scenes": len(jobs), "zeros_checked": n_todo, "flipped_to_1": n_flip,
+                                         "elapsed_s": round(time.perf_counter() - t0, 1)})
+    m["versions"] = versions()
+    m["shards"] = len(list((dst / "shards").glob("*.npz")))
+    (dst / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
+    return m

@@ -7,7 +7,11 @@ of the five directions:
   sample-grasp-direction, sample-grasp, sample-base-position and inverse-kinematics streams
   all succeed). `RANDOM_BASES` uniform seeds are tried first; if none succeeds, a
   deterministic sweep over a grid of [0,1]^3 (`SWEEP`, early exit on the first success)
-  makes an "infeasible" label trustworthy.
+  makes an "infeasible" label trustworthy; if that fails too, a dense stratified sweep
+  (`DENSE_SWEEP`: 8 radii x 16 angles x 3 yaws of the base ring = 384 seeds, in a fixed
+  shuffled order, early exit) with its own generator, each base given `DENSE_IK_TRIES` IK
+  calls (each with the stream's random restarts). Bases out of the arm's reach are rejected
+  without the collision check (the IK stream's own first test would reject them anyway).
 - base labels: each random seed (and each swept seed) with whether sample-base-position and
   inverse-kinematics succeed from there, and the features the base network sees.
 
@@ -29,13 +33,21 @@ from treetamp.world.types import DIRECTIONS, StreamFailure
 RANDOM_BASES = 6
 # 3 radii x 5 angles x 2 yaws; after the random seeds, so 36 bases in all for a 0 label.
 SWEEP = tuple(itertools.product((0.2, 0.5, 0.8), (0.1, 0.3, 0.5, 0.7, 0.9), (0.3, 0.7)))
-LABEL_VERSION = 1
+def _dense_sweep() -> tuple[tuple[float, float, float], ...]:
+    grid = list(itertools.product((np.arange(8) + 0.5) / 8, (np.arange(16) + 0.5) / 16, (1 / 6, 0.5, 5 / 6)))
+    order = np.random.default_rng(20240501).permutation(len(grid))   # fixed: coarse coverage early
+    return tuple(tuple(float(v) for v in grid[i]) for i in order)
+
+
+DENSE_SWEEP = _dense_sweep()
+DENSE_IK_TRIES = 2
+LABEL_VERSION = 2
 # Why a direction label is 0 (or 1): kept for analysis.
 REASONS = ("ok", "geometry", "grasp", "base", "ik")
 
 
-def _rng(scene: str, obj: str, d: int, seed: int) -> np.random.Generator:
-    h = hashlib.sha256(f"{scene}|{obj}|{d}|{seed}".encode()).digest()
+def _rng(scene: str, obj: str, d: int, seed: int, tag: str = "") -> np.random.Generator:
+    h = hashlib.sha256(f"{scene}|{obj}|{d}|{seed}{tag}".encode()).digest()
     return np.random.default_rng(int.from_bytes(h[:8], "little"))
 
 
@@ -81,7 +93,8 @@ class SceneLabels:
 
 
 def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targets: int = 6,
-                random_bases: int = RANDOM_BASES, sweep=SWEEP) -> SceneLabels:
+                random_bases: int = RANDOM_BASES, sweep=SWEEP, dense=DENSE_SWEEP,
+                dense_ik_tries: int = DENSE_IK_TRIES) -> SceneLabels:
     """Label every (target, direction) and every sampled base of a scene with the real streams."""
     from treetamp.streams.pick import PickStreams
     from treetamp.world.sim import World
@@ -105,6 +118,10 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
                 rng = _rng(spec.name, obj, di, seed)
                 ok, reason = _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc,
                                               (ti, di, bt, bd, bf, bs, bl, bsw))
+                if not ok and reason in ("base", "ik") and dense:
+                    ok, why2 = dense_feasible(world, streams, obj, d, _rng(spec.name, obj, di, seed, "|dense"),
+                                              dense, dense_ik_tries)
+                    reason = "ok" if ok else why2 if reason == "base" else reason
                 row.append(int(ok))
                 why.append(REASONS.index(reason))
             dlab.append(row)
@@ -121,6 +138,35 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
     finally:
         renderer.close()
         world.close()
+
+
+def dense_feasible(world, streams, obj, d, rng, dense=DENSE_SWEEP, ik_tries: int = DENSE_IK_TRIES
+                   ) -> tuple[bool, str]:
+    """The dense sweep of a 0 label: whether any base of `dense` gives a grasp (early exit).
+    Records no base samples (the base labels keep their definition: uniform + first sweep)."""
+    from treetamp.streams.pick import MAX_REACH
+    from treetamp.world import robot as R
+
+    g = streams.grasp(obj, d)
+    if isinstance(g, StreamFailure):
+        return False, "grasp"
+    tcp = streams.grasp_matrix(obj, g)[:3, 3]
+    why = "base"
+    for s in dense:
+        q = streams.base_from_seed(obj, g, s)
+        if q is None:
+            return False, "base"
+        sx, sy = streams.shoulder_xy(q.as_tuple())
+        if math.dist((sx, sy, R.SHOULDER_Z), tuple(tcp)) > MAX_REACH:
+            continue
+        res = streams.base_position(obj, g, s)
+        if isinstance(res, StreamFailure):
+            continue
+        why = "ik"
+        for _ in range(ik_tries):
+            if not isinstance(streams.inverse_kinematics(obj, g, res, rng), StreamFailure):
+                return True, "ok"
+    return False, why
 
 
 def _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc, out) -> tuple[bool, str]:
