@@ -110,9 +110,11 @@ class LearnedPolicy:
         ranked = self._ranked.get(key)
         if ranked is None:
             ranked = self._ranked[key] = self.rank_bases(obj, grasp, rng)
-        seen = {tuple(np.round(np.asarray(t, dtype=float), 9)) for t in tried}
+        # Several decision nodes (grasp retries) share one ranking; each proposes its own
+        # next seed it has not tried (the seeds are the ranking's own arrays, compared exactly).
+        seen = {np.asarray(t, dtype=float).tobytes() for t in tried}
         for s in ranked:
-            if tuple(np.round(s, 9)) not in seen:
+            if s.tobytes() not in seen:
                 return s.copy()
         return rng.random(3)
 
@@ -152,9 +154,12 @@ class LearnedPolicy:
         score = self.score_bases(obj, grasp, seeds)
         order = np.argsort(-score, kind="stable")
         first, later = [], []
+        kept = np.empty((len(order), 3))          # the seeds in `first`, for one vector test
         for i in order:
             s = seeds[i]
-            if all(np.max(np.abs(s - t)) >= MIN_SEED_SPREAD for t in first):
+            n = len(first)
+            if n == 0 or np.abs(kept[:n] - s).max(axis=1).min() >= MIN_SEED_SPREAD:
+                kept[n] = s
                 first.append(s)
             else:
                 later.append(s)
