@@ -8,7 +8,7 @@ Layout, per family:
 - open: one table; the target within 0.25 m of an edge, nothing within 12 cm of it.
 - blocked: target near an edge; 2-3 of its faces (inward, left, right) closed by a
   neighbour box or a low wall 1-3 cm away; sometimes a small shelf over it (closes +z).
-  The face towards the edge stays free.
+  The face towards the edge stays free: other boxes keep 25 cm from the target.
 - unreachable: a 2.4-3.0 m table; the target at least 1.15 m from every edge.
 - cluttered: a larger table with 6-12 boxes, the target with 1-3 closed faces, and
   pillars on the floor that leave passages of 0.75-1.0 m for the base.
@@ -206,7 +206,9 @@ def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
         rng.shuffle(sides)
         _blockers(b, t, x, y, ang, target.size, sides[:int(rng.integers(1, 4))])
     n_other = int(rng.integers(6, 13)) if big else int(rng.integers(1, 5))
-    b.random_boxes(t, n_other, len(b.boxes), (x, y, 0.12 if family == "open" else 0.1))
+    # Only the placed blockers may close the target's sides: a random box within reach of the
+    # 21 cm hand could close the one free face too (blocked-0-032 once had no graspable side).
+    b.random_boxes(t, n_other, len(b.boxes), (x, y, 0.12 if family == "open" else 0.25))
     if big:
         _pillars(b, t, x, y, ang)
     return b.robot_start(name, family, (1.2, 1.8) if big else (0.5, 1.3))
