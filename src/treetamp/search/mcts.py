@@ -166,13 +166,7 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
             if config.stop_at_first_plan:
                 stop = "solved"
                 break
-        if not root.alive:
-            wider = _widen_caps(root, config, rounds)
-            if wider is None:
-                stop = "exhausted"
-                break
-            config, rounds = wider, rounds + 1
-            ex.config = config
+        # A dead root is handled at the top: no branch to select -> widen the caps or stop.
 
     best = best_success(successes)
     if best is not None:
