@@ -28,6 +28,7 @@ import numpy as np
 import pybullet as p
 
 from treetamp.streams import grasps as G
+from treetamp.world.client import BulletClient
 from treetamp.world.types import DIRECTIONS, Direction
 
 RES = 48                         # pixels per side, both scales
@@ -77,11 +78,11 @@ def _perspective(fov_deg: float, near: float, far: float) -> list[float]:
             0, 0, 2 * far * near / (near - far), 0]
 
 
-class SceneRenderer:
+class SceneRenderer(BulletClient):
     """A robot-free copy of a scene's geometry in its own pybullet client, for height maps."""
 
     def __init__(self, spec) -> None:
-        self.cid = p.connect(p.DIRECT)
+        self.connect()
         self.bodies: dict[str, int] = {}
         self.sizes: dict[str, tuple[float, float, float]] = {}
         self.bottoms: dict[str, float] = {}
@@ -142,19 +143,6 @@ class SceneRenderer:
             out[c] = np.clip(h[::-1, ::-1], -HEIGHT_CLIP, HEIGHT_CLIP)
         return out
 
-    def close(self) -> None:
-        if self.cid is not None and self.cid >= 0:
-            try:
-                p.disconnect(physicsClientId=self.cid)
-            except p.error:
-                pass
-            self.cid = -1
-
-    def __enter__(self) -> "SceneRenderer":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def target_scalars(size, bottom: float) -> np.ndarray:

@@ -21,6 +21,7 @@ import numpy as np
 import pybullet as p
 
 from treetamp.world import robot as R
+from treetamp.world.client import BulletClient
 from treetamp.world.collision import PROBE_PARK, CollisionChecker
 from treetamp.world.ik import ArmIK
 from treetamp.world.kinematics import ArmChain, matrix_quat, quat_matrix
@@ -81,10 +82,10 @@ def _chain(urdf: str) -> tuple[str, ArmChain]:
     return text, ArmChain(text, R.TCP_LINK)
 
 
-class World:
+class World(BulletClient):
     def __init__(self, spec: SceneSpec, visual_robot: bool = False) -> None:
         self.spec = spec
-        self.cid = p.connect(p.DIRECT)
+        self.connect()
         self.counters = Counters()
         self.bodies: dict[str, int] = {}
         self.kinds: dict[str, str] = {}
@@ -226,19 +227,6 @@ class World:
     def forget(self, token: int) -> None:
         self._snapshots.pop(token, None)
 
-    def close(self) -> None:
-        if self.cid is not None and self.cid >= 0:
-            try:
-                p.disconnect(physicsClientId=self.cid)
-            except p.error:
-                pass
-            self.cid = -1
-
-    def __enter__(self) -> "World":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     # ------------------------------------------------------------ queries
     def movable(self) -> Iterable[str]:
