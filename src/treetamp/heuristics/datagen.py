@@ -21,7 +21,7 @@ import numpy as np
 
 from treetamp.heuristics import features as F
 from treetamp.heuristics import labels as L
-from treetamp.heuristics.progress import Progress
+from treetamp.progress import ProgressLine
 
 
 def versions() -> dict[str, str]:
@@ -76,7 +76,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
             if not (out / "shards" / f"{name}.npz").exists():
                 jobs.append((fam, seed, i, scenes, label_seed, str(out), n_dense, dense_ik_tries))
     total = len(families) * scenes
-    bar = Progress(total, "labelling scenes", done=total - len(jobs), quiet=quiet)
+    bar = ProgressLine(total, done_before=total - len(jobs), label="labelling scenes", enabled=not quiet)
     t0 = time.perf_counter()
     n_t = n_b = 0
     if workers <= 1:
@@ -88,7 +88,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     try:
         for name, nt, nb, _dt in results:
             n_t, n_b = n_t + nt, n_b + nb
-            bar.update(1, name)
+            bar.advance(1, name)
     finally:
         if pool is not None:
             pool.terminate()
@@ -189,14 +189,14 @@ def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | 
     (dst / "shards").mkdir(parents=True, exist_ok=True)
     jobs = [(str(f), str(dst / "shards" / f.name), n_dense, ik_tries) for f in sorted((src / "shards").glob("*.npz"))
             if not f.name.endswith(".tmp.npz") and not (dst / "shards" / f.name).exists()]
-    bar = Progress(len(jobs), "relabelling scenes", quiet=quiet)
+    bar = ProgressLine(len(jobs), label="relabelling scenes", enabled=not quiet)
     t0 = time.perf_counter()
     n_todo = n_flip = 0
     pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
     try:
         for name, nt, nf, _dt in (pool.imap_unordered(_relabel_job, jobs) if pool else map(_relabel_job, jobs)):
             n_todo, n_flip = n_todo + nt, n_flip + nf
-            bar.update(1, f"{name} {nf}/{nt} flipped")
+            bar.advance(1, f"{name} {nf}/{nt} flipped")
     finally:
         if pool is not None:
             pool.terminate()

@@ -51,9 +51,9 @@ def score(models: Models, data) -> dict:
 def label_specs(specs, label_seed: int = 0, progress: bool = True) -> dict:
     """Label scenes in this process into the arrays load_dataset returns."""
     from treetamp.heuristics.labels import label_scene
-    from treetamp.heuristics.progress import Progress
+    from treetamp.progress import ProgressLine
 
-    bar = Progress(len(specs), "labelling scenes", quiet=not progress)
+    bar = ProgressLine(len(specs), label="labelling scenes", enabled=progress)
     acc: dict[str, list] = {}
     offset = 0
     for spec in specs:
@@ -64,7 +64,7 @@ def label_specs(specs, label_seed: int = 0, progress: bool = True) -> dict:
         offset += n
         for k, v in lab.items():
             acc.setdefault(k, []).append(v)
-        bar.update(1, spec.name)
+        bar.advance(1, spec.name)
     bar.close()
     return {k: np.concatenate(v) for k, v in acc.items()}
 
