@@ -92,6 +92,27 @@ def base_rows(data, emb4: np.ndarray, scal4: np.ndarray, ks=range(4)) -> tuple[n
     return parts, np.concatenate(ys)
 
 
+def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
+         rng: np.random.Generator, log, t0: float) -> None:
+    """Adam with a cosine schedule over minibatches drawn from `rng`; `loss_of(idx)` is the
+    batch loss. One loop for both networks."""
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-5)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
+    for ep in range(epochs):
+        net.train()
+        order = torch.from_numpy(rng.permutation(n))
+        tot = 0.0
+        for i in range(0, n, batch):
+            idx = order[i:i + batch]
+            opt.zero_grad()
+            loss = loss_of(idx)
+            loss.backward()
+            opt.step()
+            tot += float(loss.detach()) * len(idx)
+        sched.step()
+        log(f"  epoch {ep + 1}/{epochs} loss {tot / n:.4f} ({time.perf_counter() - t0:.0f} s)")
+
+
 def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int = 0, threads: int = 2,
           log=print) -> dict:
     torch = _torch()
@@ -108,26 +129,13 @@ def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int 
     s_mean, s_std = head4.mean(0), head4.std(0) + 1e-3
     DirectionNet, BaseNet = build_models()
     dnet = DirectionNet()
-    opt = torch.optim.Adam(dnet.parameters(), lr=3e-3, weight_decay=1e-5)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs_dir)
     X = torch.from_numpy(imgs4)
     S = torch.from_numpy(((head4 - s_mean) / s_std).astype(np.float32))
     Y = torch.from_numpy(lab4.astype(np.float32))
-    lossf = torch.nn.BCEWithLogitsLoss()
     log(f"direction network: {T} targets x 4 turns = {len(X)} images, {int(lab4.sum())} feasible of {lab4.size}")
-    for ep in range(epochs_dir):
-        dnet.train()
-        order = torch.from_numpy(rng.permutation(len(X)))
-        tot = 0.0
-        for i in range(0, len(X), 128):
-            idx = order[i:i + 128]
-            opt.zero_grad()
-            loss = lossf(dnet(X[idx], S[idx]), Y[idx])
-            loss.backward()
-            opt.step()
-            tot += float(loss.detach()) * len(idx)
-        sched.step()
-        log(f"  epoch {ep + 1}/{epochs_dir} loss {tot / len(X):.4f} ({time.perf_counter() - t0:.0f} s)")
+    lossf = torch.nn.BCEWithLogitsLoss()
+    _fit(torch, dnet, lambda idx: lossf(dnet(X[idx], S[idx]), Y[idx]), len(X), 128, epochs_dir,
+         3e-3, rng, log, t0)
     dnet.eval()
     with torch.no_grad():
         logits, emb = [], []
@@ -144,23 +152,10 @@ def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int 
     bnet = BaseNet()
     XB, YB = torch.from_numpy(xb), torch.from_numpy(yb)
     pos = float(yb.mean())
-    lossb = torch.nn.BCEWithLogitsLoss()
-    optb = torch.optim.Adam(bnet.parameters(), lr=2e-3, weight_decay=1e-5)
-    schedb = torch.optim.lr_scheduler.CosineAnnealingLR(optb, epochs_base)
     log(f"base network: {len(yb) // 4} samples x 4 turns, {100 * pos:.1f} % feasible")
-    for ep in range(epochs_base):
-        bnet.train()
-        order = torch.from_numpy(rng.permutation(len(XB)))
-        tot = 0.0
-        for i in range(0, len(XB), 512):
-            idx = order[i:i + 512]
-            optb.zero_grad()
-            loss = lossb(bnet(XB[idx]), YB[idx])
-            loss.backward()
-            optb.step()
-            tot += float(loss.detach()) * len(idx)
-        schedb.step()
-        log(f"  epoch {ep + 1}/{epochs_base} loss {tot / len(XB):.4f} ({time.perf_counter() - t0:.0f} s)")
+    lossb = torch.nn.BCEWithLogitsLoss()
+    _fit(torch, bnet, lambda idx: lossb(bnet(XB[idx]), YB[idx]), len(XB), 512, epochs_base,
+         2e-3, rng, log, t0)
     bnet.eval()
     elapsed = time.perf_counter() - t0
     with torch.no_grad():
