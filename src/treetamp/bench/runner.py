@@ -74,12 +74,10 @@ class BenchSummary:
     solved: int                 # over all rows of the run, resumed ones included
     bench_failures: int         # errors, crashes and timeouts in this invocation
     elapsed_s: float
-    warnings: list[str]
 
 
-def check_policies(policies: list[str]) -> list[str]:
-    """Unknown names are refused up front: a typo would waste a whole run. Returns warnings
-    (none today; kept so a policy that cannot run here can say so without failing the run)."""
+def check_policies(policies: list[str]) -> None:
+    """Unknown names are refused up front: a typo would waste a whole run."""
     from treetamp.planner import check_policy
 
     for p in policies:
@@ -87,7 +85,6 @@ def check_policies(policies: list[str]) -> list[str]:
             check_policy(p)
         except InputError as e:
             raise InputError(e.message, CLI) from None
-    return []
 
 
 def run_bench(out_dir: str | Path, config: BenchConfig, execution: Execution | None = None,
@@ -107,7 +104,8 @@ def run_bench(out_dir: str | Path, config: BenchConfig, execution: Execution | N
         raise InputError("--workers must be at least 1", CLI)
     if previous and results.read_rows(trials_path):
         _same_budget(previous.get("config", {}), config, out)
-    warnings = check_policies(config.policies) if trial_fn is solve_trial else []
+    if trial_fn is solve_trial:
+        check_policies(config.policies)
     config = replace(config, scenes=_absolute(config.scenes))
     out.mkdir(parents=True, exist_ok=True)
     scenes = resolve_scenes(config.scenes, out, config.count, config.scene_seed)
@@ -132,8 +130,6 @@ def run_bench(out_dir: str | Path, config: BenchConfig, execution: Execution | N
     results.write_run(out, run_info)
 
     stream = progress_stream or sys.stderr
-    for w in warnings:
-        print(f"warning: {w}", file=stream)
     if done:
         print(f"resuming: {len(planned) - len(todo)} of {len(planned)} trials already done",
               file=stream)
@@ -159,7 +155,7 @@ def run_bench(out_dir: str | Path, config: BenchConfig, execution: Execution | N
         results.write_run(out, run_info)
     return BenchSummary(out, len(planned), len(planned) - len(todo), ran,
                         progress.solved, failures,
-                        time.monotonic() - t0, warnings)
+                        time.monotonic() - t0)
 
 
 def _same_budget(stored: dict, config: BenchConfig, out: Path) -> None:
