@@ -25,7 +25,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pybullet as p
+import treetamp.world  # noqa: F401,I001  (first: it imports pybullet without its banner)
+import pybullet as p  # noqa: E402
 
 from treetamp.streams import grasps as G
 from treetamp.world.client import BulletClient

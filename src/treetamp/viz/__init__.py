@@ -4,5 +4,4 @@ replay.py (segments -> timed poses) · camera.py (framing, TinyRenderer) · fram
 replay) · video.py (GIF/MP4 writers) · gui.py (--gui) · tree_plot.py (tree JSON -> PNG/SVG) ·
 cli.py (the pieces treetamp/cli.py wires in). Nothing here runs during a solve.
 """
-import treetamp.world  # noqa: F401  (imports pybullet quietly first)
 

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
-import pybullet as p
+import treetamp.world  # noqa: F401,I001  (first: it imports pybullet without its banner)
+import pybullet as p  # noqa: E402
 
 from treetamp.world.robot import BASE_SIZE
 from treetamp.world.sim import World

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from treetamp.errors import InputError
 
 
@@ -30,6 +28,8 @@ def target_view(scene, target: str | None = None) -> dict:
             policy.close()
     finally:
         world.close()
+    import numpy as np
+
     return {"scene": spec.name, "target": obj, "images": np.asarray(images),
             "windows": (FINE_WINDOW, COARSE_WINDOW),
             "probs": {d: float(p) for d, p in zip(("+z", "+x", "-x", "+y", "-y"), probs)}}

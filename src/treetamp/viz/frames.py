@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-import pybullet as p
+import treetamp.world  # noqa: F401,I001  (first: it imports pybullet without its banner)
+import pybullet as p  # noqa: E402
 
 from treetamp.viz.camera import Camera, frame_plan, render
 from treetamp.viz.replay import Timeline, build_timeline, show_pose

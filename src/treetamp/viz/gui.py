@@ -19,7 +19,8 @@ import sys
 import time
 from typing import Iterator, Sequence
 
-import pybullet as p
+import treetamp.world  # noqa: F401,I001  (first: it imports pybullet without its banner)
+import pybullet as p  # noqa: E402
 
 from treetamp.viz.camera import Camera, frame_plan
 from treetamp.viz.frames import replay_world
