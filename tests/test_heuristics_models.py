@@ -5,6 +5,7 @@ import pytest
 from treetamp.heuristics import features as F
 from treetamp.heuristics.metrics import auroc, binary_metrics
 from treetamp.heuristics.nn import MODELS, Models
+from treetamp.heuristics.reach import N_REACH
 
 
 def test_auroc():
@@ -26,18 +27,20 @@ def test_exported_equals_pytorch(tmp_path):
     rng = np.random.default_rng(0)
     s_mean, s_std = rng.normal(size=F.N_HEAD).astype(np.float32), rng.uniform(0.5, 2, F.N_HEAD).astype(np.float32)
     b_mean, b_std = rng.normal(size=F.N_BASE_FEATURES).astype(np.float32), rng.uniform(0.5, 2, F.N_BASE_FEATURES).astype(np.float32)
-    export(d, b, s_mean, s_std, b_mean, b_std, {"test": True}, tmp_path / "heuristics.npz")
+    export(d, b, s_mean, s_std, b_mean, b_std, {"test": True, "features": F.FEATURE_VERSION},
+           tmp_path / "heuristics.npz")
     m = Models.load(tmp_path)
     imgs = rng.uniform(-0.8, 0.3, (3, 2, F.RES, F.RES)).astype(np.float32)
     sc = rng.uniform(0, 1, (3, 9)).astype(np.float32)
     sc[:, 4:9] = 1.0
-    head = np.stack([F.head_inputs(i, s) for i, s in zip(imgs, sc)])
+    reach = rng.uniform(0, 1, (3, 5, N_REACH)).astype(np.float32)
+    head = np.stack([F.head_inputs(i, s, r) for i, s, r in zip(imgs, sc, reach)])
     with torch.no_grad():
         lo, e = d(torch.from_numpy(imgs), torch.from_numpy((head - s_mean) / s_std), return_embedding=True)
     emb = m.embed(imgs)
     assert np.allclose(emb, e.numpy(), atol=1e-4)
     assert np.allclose(m.direction_logits(emb, head), lo.numpy(), atol=1e-4)
-    probs, _ = m.direction_probs(imgs, sc)
+    probs, _ = m.direction_probs(imgs, sc, reach)
     assert np.allclose(probs, 1 / (1 + np.exp(-lo.numpy())), atol=1e-5)
     feats = rng.normal(size=(7, F.N_BASE_FEATURES)).astype(np.float32)
     dirs = np.array([0, 1, 2, 3, 4, 0, 1])
@@ -55,7 +58,7 @@ def test_shipped_models_load_without_torch():
 
     code = ("import sys; from treetamp.heuristics.nn import Models; m = Models.load(); "
             "import numpy as np; p, e = m.direction_probs(np.zeros((1, 2, 48, 48), np.float32), "
-            "np.array([[0.05, 0.05, 0.12, 0.7, 1, 1, 1, 1, 1]], np.float32)); "
+            "np.array([[0.05, 0.05, 0.12, 0.7, 1, 1, 1, 1, 1]], np.float32), np.zeros((1, 5, 16), np.float32)); "
             "assert p.shape == (1, 5) and 'torch' not in sys.modules; print('ok')")
     assert (MODELS / "heuristics.npz").exists()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

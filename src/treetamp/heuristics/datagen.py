@@ -70,8 +70,9 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     manifest["runs"] = runs
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
     jobs = []
-    for fam in families:
-        for i in range(scenes):
+    # Index-major, so that a run stopped early leaves every family equally labelled.
+    for i in range(scenes):
+        for fam in families:
             name = f"{fam}-{seed}-{i:03d}"
             if not (out / "shards" / f"{name}.npz").exists():
                 jobs.append((fam, seed, i, scenes, label_seed, str(out), n_dense, dense_ik_tries))
@@ -112,7 +113,8 @@ def load_dataset(path) -> dict[str, np.ndarray]:
         from treetamp.errors import InputError
 
         raise InputError(f"no labelled scenes (shards/*.npz) in {path}", str(path))
-    keys_t = ("images", "scalars", "direction", "reason")
+    add_reach(files)
+    keys_t = ("images", "scalars", "reach", "direction", "reason")
     keys_b = ("base_direction", "base_features", "base_seed", "base_label", "base_sweep")
     acc: dict[str, list] = {k: [] for k in keys_t + keys_b + ("base_target", "target_scene", "target_family")}
     offset = 0
@@ -131,6 +133,48 @@ def load_dataset(path) -> dict[str, np.ndarray]:
     data["scenes"] = np.array([s for s, _ in scenes])
     data["scene_seeds"] = np.array(sorted({s for _, s in scenes}))
     return data
+
+
+def add_reach(files) -> int:
+    """Write the reach-ring features (reach.py, feature version 2) into shards labelled before
+    they existed (or with another number of them): the scene is regenerated from the shard's (family, seed, index) and must
+    render the very images stored in the shard, or the shard is refused (the generator has
+    changed since: relabel it). Returns how many shards were upgraded."""
+    from treetamp.errors import InputError
+    from treetamp.heuristics import reach as RC
+    from treetamp.world.generate import generate_scenes
+
+    todo = []
+    for f in files:
+        with np.load(f) as z:
+            if "reach" not in z.files or z["reach"].shape[-1] != RC.N_REACH:
+                todo.append(f)
+    need: dict[tuple[str, int], int] = {}
+    for f in todo:
+        with np.load(f) as z:
+            key = (str(z["family"]), int(z["scene_seed"]))
+            need[key] = max(need.get(key, 0), int(z["scene_index"]) + 1)
+    specs = {k: generate_scenes(k[0], n, k[1]) for k, n in need.items()}
+    for f in todo:
+        with np.load(f) as z:
+            arrays = {k: z[k] for k in z.files}
+        spec = specs[(str(arrays["family"]), int(arrays["scene_seed"]))][int(arrays["scene_index"])]
+        renderer = F.SceneRenderer(spec)
+        try:
+            for t, img in zip(arrays["targets"], arrays["images"]):
+                same = spec.name == str(arrays["scene"]) and str(t) in {b.name for b in spec.boxes}
+                if not same or np.abs(renderer.height_maps(str(t)) - img.astype(np.float32)).max() > 0.01:
+                    raise InputError(f"shard {f.name} was labelled on a scene that generate_scenes no longer "
+                                     "makes: move it away and label the scene again", str(f))
+        finally:
+            renderer.close()
+        rects = RC.floor_rects(spec)
+        arrays["reach"] = np.stack([RC.target_reach_features(spec, str(t), rects) for t in arrays["targets"]]
+                                   ) if len(arrays["targets"]) else np.zeros((0, 5, RC.N_REACH), np.float32)
+        tmp = f.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, **arrays)
+        os.replace(tmp, f)
+    return len(todo)
 
 
 def _relabel_job(args) -> tuple[str, int, int, float]:

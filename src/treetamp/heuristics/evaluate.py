@@ -19,7 +19,8 @@ def predict(models: Models, data) -> tuple[np.ndarray, np.ndarray]:
     """(direction probabilities (T, 5), base probabilities (B,)) for labelled arrays."""
     pd, emb = [], []
     for i in range(0, len(data["scalars"]), 256):
-        p, e = models.direction_probs(data["images"][i:i + 256].astype(np.float32), data["scalars"][i:i + 256])
+        p, e = models.direction_probs(data["images"][i:i + 256].astype(np.float32), data["scalars"][i:i + 256],
+                                      data["reach"][i:i + 256])
         pd.append(p)
         emb.append(e)
     pd = np.concatenate(pd) if pd else np.zeros((0, 5))

@@ -40,7 +40,7 @@ DEPTH_ABOVE = 1.8                # m above the target bottom still inside the ne
 DEPTH_BELOW = 1.2                # m below it (the floor is at most 0.9 m below)
 HEIGHT_CLIP = 1.0
 N_SCALARS = 9                    # size (3), bottom height, geometric feasibility of the 5 directions
-FEATURE_VERSION = 1
+FEATURE_VERSION = 2               # 2: reach-ring features (reach.py) in the direction head
 
 # Rotation by +90 deg about z maps direction index i (DIRECTIONS order +z,+x,-x,+y,-y) to ROT90[i].
 _ROT90 = {Direction.PZ: Direction.PZ, Direction.PX: Direction.PY, Direction.PY: Direction.NX,
@@ -274,11 +274,24 @@ def direction_features(img: np.ndarray, scalars: np.ndarray) -> np.ndarray:
     return out
 
 
-N_HEAD = N_SCALARS + 5 * N_DIR_FEATURES
+def rotate_reach(reach: np.ndarray, k: int) -> np.ndarray:
+    """reach.reach_features (..., 5, N_REACH) of the scene turned by k quarter turns: the
+    features are relative to each direction, so only the direction axis permutes."""
+    return np.swapaxes(rotate_labels(np.swapaxes(reach, -1, -2), k), -1, -2)
 
 
-def head_inputs(img: np.ndarray, scalars: np.ndarray) -> np.ndarray:
-    """(N_HEAD,) what the direction head sees beside the CNN embedding: the scalars and the
-    per-direction map features."""
+def _n_reach() -> int:
+    from treetamp.heuristics.reach import N_REACH
+
+    return N_REACH
+
+
+N_HEAD = N_SCALARS + 5 * N_DIR_FEATURES + 5 * _n_reach()
+
+
+def head_inputs(img: np.ndarray, scalars: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """(N_HEAD,) what the direction head sees beside the CNN embedding: the scalars, the
+    per-direction map features and the per-direction reach-ring features (reach.py)."""
     return np.concatenate([np.asarray(scalars, np.float32)[:N_SCALARS],
-                           direction_features(img, scalars).reshape(-1)])
+                           direction_features(img, scalars).reshape(-1),
+                           np.asarray(reach, np.float32).reshape(-1)])

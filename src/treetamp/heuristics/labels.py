@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from treetamp.heuristics import features as F
+from treetamp.heuristics import reach as RC
 from treetamp.world.types import DIRECTIONS, StreamFailure
 
 RANDOM_BASES = 6
@@ -76,6 +77,7 @@ class SceneLabels:
     targets: list[str]
     images: np.ndarray          # (T, 2, RES, RES) float16
     scalars: np.ndarray         # (T, N_SCALARS) float32
+    reach: np.ndarray           # (T, 5, reach.N_REACH) float32
     direction: np.ndarray       # (T, 5) int8, 1 feasible
     reason: np.ndarray          # (T, 5) int8, index into REASONS
     base_target: np.ndarray     # (B,) int32 row of the target
@@ -87,6 +89,7 @@ class SceneLabels:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"targets": np.array(self.targets), "images": self.images, "scalars": self.scalars,
+                "reach": self.reach,
                 "direction": self.direction, "reason": self.reason, "base_target": self.base_target,
                 "base_direction": self.base_direction, "base_features": self.base_features,
                 "base_seed": self.base_seed, "base_label": self.base_label, "base_sweep": self.base_sweep}
@@ -104,7 +107,8 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
     renderer = F.SceneRenderer(spec)
     try:
         streams = PickStreams(world)
-        imgs, scal, dlab, dreason = [], [], [], []
+        imgs, scal, reach, dlab, dreason = [], [], [], [], []
+        rects = RC.floor_rects(spec)
         bt, bd, bf, bs, bl, bsw = [], [], [], [], [], []
         for ti, obj in enumerate(names):
             size = world.sizes[obj]
@@ -113,6 +117,7 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
             sc = F.target_scalars(size, bottom)
             imgs.append(img.astype(np.float16))
             scal.append(sc)
+            reach.append(RC.target_reach_features(spec, obj, rects))
             row, why = [], []
             for di, d in enumerate(DIRECTIONS):
                 rng = _rng(spec.name, obj, di, seed)
@@ -130,6 +135,7 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
         return SceneLabels(
             list(names), np.stack(imgs) if T else np.zeros((0, 2, F.RES, F.RES), np.float16),
             np.stack(scal) if T else np.zeros((0, F.N_SCALARS), np.float32),
+            np.stack(reach) if T else np.zeros((0, 5, RC.N_REACH), np.float32),
             np.array(dlab, dtype=np.int8).reshape(T, 5), np.array(dreason, dtype=np.int8).reshape(T, 5),
             np.array(bt, dtype=np.int32), np.array(bd, dtype=np.int8),
             np.array(bf, dtype=np.float32).reshape(-1, F.N_BASE_FEATURES),

@@ -57,6 +57,13 @@ class Models:
         with np.load(path, allow_pickle=False) as z:
             p = {k: z[k].astype(np.float32) for k in z.files if k != "meta"}
             meta = json.loads(str(z["meta"]))
+        from treetamp.heuristics.features import FEATURE_VERSION
+
+        if int(meta.get("features", 0)) != FEATURE_VERSION:
+            from treetamp.errors import InputError
+
+            raise InputError(f"{path} was trained on feature version {meta.get('features')}, this treetamp "
+                             f"computes version {FEATURE_VERSION}: retrain with `treetamp train`", str(path))
         return cls(p, meta)
 
     # ------------------------------------------------------------ direction network
@@ -82,15 +89,18 @@ class Models:
         h = np.maximum(h @ p["dir.head0.weight"].T + p["dir.head0.bias"], 0.0)
         return h @ p["dir.head1.weight"].T + p["dir.head1.bias"]
 
-    def direction_probs(self, images: np.ndarray, scalars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(probabilities (N, 5), embeddings (N, EMBED)). Directions the box's shape rules out
-        (scalars[:, 4:9] == 0, the exact check of sample-grasp-direction) get probability 0."""
+    def direction_probs(self, images: np.ndarray, scalars: np.ndarray, reach: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """(probabilities (N, 5), embeddings (N, EMBED)); reach (N, 5, N_REACH) from reach.py.
+        Directions the box's shape rules out (scalars[:, 4:9] == 0, the exact check of
+        sample-grasp-direction) get probability 0."""
         from treetamp.heuristics.features import head_inputs
 
         images = np.asarray(images, dtype=np.float32).reshape(-1, 2, images.shape[-2], images.shape[-1])
         emb = self.embed(images)
         s = np.asarray(scalars, dtype=np.float32).reshape(emb.shape[0], -1)
-        head = np.stack([head_inputs(im, sc) for im, sc in zip(images, s)])
+        r = np.asarray(reach, dtype=np.float32).reshape(emb.shape[0], 5, -1)
+        head = np.stack([head_inputs(im, sc, rc) for im, sc, rc in zip(images, s, r)])
         return _sigmoid(self.direction_logits(emb, head)) * (s[:, 4:9] > 0.5), emb
 
     # ------------------------------------------------------------ base network

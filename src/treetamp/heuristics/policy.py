@@ -23,6 +23,7 @@ import numpy as np
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import tcp_in_target, to_target_frame
 from treetamp.heuristics.nn import Models
+from treetamp.heuristics.reach import target_reach_features
 from treetamp.world.types import DIRECTIONS
 
 DEFAULT_THRESHOLD = 0.2
@@ -58,7 +59,8 @@ class LearnedPolicy:
             bottom = self.world.spec.bottom(self.world.spec.box(obj))
             img = self._renderer.height_maps(obj)
             sc = F.target_scalars(size, bottom)
-            probs, emb = self.models.direction_probs(img[None], sc[None])
+            reach = target_reach_features(self.world.spec, obj)
+            probs, emb = self.models.direction_probs(img[None], sc[None], reach[None])
             v = self._views[obj] = (img, sc, probs[0], emb[0])
         return v
 

@@ -69,11 +69,13 @@ def build_models():
     return DirectionNet, BaseNet
 
 
-def augment_targets(data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(4T images, 4T scalars, 4T direction labels): k = 0..3 quarter turns, k-major."""
+def augment_targets(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(4T images, 4T scalars, 4T reach features, 4T direction labels): k = 0..3 quarter
+    turns, k-major."""
     imgs = data["images"].astype(np.float32)
     return (np.concatenate([np.rot90(imgs, k, axes=(2, 3)) for k in range(4)]).copy(),
             np.concatenate([F.rotate_scalars(data["scalars"], k) for k in range(4)]),
+            np.concatenate([F.rotate_reach(data["reach"], k) for k in range(4)]),
             np.concatenate([F.rotate_labels(data["direction"], k) for k in range(4)]))
 
 
@@ -124,8 +126,8 @@ def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int 
     t0 = time.perf_counter()
     data = load_dataset(data_dir)
     T = len(data["scalars"])
-    imgs4, scal4, lab4 = augment_targets(data)
-    head4 = np.stack([F.head_inputs(im, sc) for im, sc in zip(imgs4, scal4)])
+    imgs4, scal4, reach4, lab4 = augment_targets(data)
+    head4 = np.stack([F.head_inputs(im, sc, rc) for im, sc, rc in zip(imgs4, scal4, reach4)])
     s_mean, s_std = head4.mean(0), head4.std(0) + 1e-3
     DirectionNet, BaseNet = build_models()
     dnet = DirectionNet()

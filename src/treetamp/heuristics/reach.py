@@ -1,0 +1,174 @@
+"""Exact reach-ring features: where around a target the base could stand, per grasp direction.
+
+A direction is feasible when some base pose in the ring of sample-base-position (streams/pick.py:
+shoulder radius RING_MIN..r_max around the tool point, angle within SIDE_SPREAD of the face
+normal, yaw within YAW_SPREAD of facing it) has a free footprint and IK succeeds there. The
+height maps show table edges to 7 cm only, and the base's collision is decided to a few cm, so
+the direction head also gets the ring itself, scored in exact 2-D geometry: the footprint (an
+oriented square) against the footprints of the floor-standing furniture (tables, floor
+obstacles). Nothing here touches the simulator: these are the same rectangles the scene file
+states, so the features cost well under a millisecond per target.
+
+All features are in the target's frame and per direction, so a quarter turn of the scene only
+permutes the direction axis (features.rotate_labels on axis -2).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from treetamp.streams import grasps as G
+from treetamp.streams.pick import REACH, RING_MIN, SIDE_SPREAD, YAW_SPREAD   # the stream's ring
+from treetamp.world import robot as R
+from treetamp.world.types import DIRECTIONS, Direction
+
+N_RADII, N_ANGLES, N_YAWS = 8, 24, 3
+RADIUS_BANDS = (0.45, 0.6, 0.75)          # m: shoulder-to-tool horizontal distance bands
+N_REACH = 16                               # features per direction (reach_features)
+FOOT_HALF = R.BASE_SIZE[0] / 2
+
+
+def floor_rects(spec) -> np.ndarray:
+    """(M, 5) rows (cx, cy, half x, half y, yaw) in the world for everything standing on the
+    floor that the base can hit: the tables and the obstacles placed on the floor."""
+    rows = [(t.center[0], t.center[1], t.size[0] / 2, t.size[1] / 2, 0.0) for t in spec.tables]
+    rows += [(o.pose[0], o.pose[1], o.size[0] / 2, o.size[1] / 2, o.pose[2])
+             for o in spec.obstacles if o.on == "floor"]
+    return np.array(rows, dtype=np.float64).reshape(-1, 5)
+
+
+def rects_in_frame(rects: np.ndarray, pose) -> np.ndarray:
+    """Rectangles (M, 5) moved into the frame of a pose (x, y, yaw)."""
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = rects[:, 0] - x, rects[:, 1] - y
+    out = rects.copy()
+    out[:, 0], out[:, 1] = c * dx + s * dy, -s * dx + c * dy
+    out[:, 4] = rects[:, 4] - yaw
+    return out
+
+
+def overlaps(bases: np.ndarray, rects: np.ndarray, half: float = FOOT_HALF) -> np.ndarray:
+    """(N,) whether a square footprint of half side `half` at each base (x, y, yaw) overlaps any
+    rectangle: the separating-axis test on the 4 edge normals of each pair."""
+    if len(rects) == 0 or len(bases) == 0:
+        return np.zeros(len(bases), dtype=bool)
+    bx, by, byaw = (bases[:, i][:, None] for i in range(3))         # (N, 1)
+    rx, ry, hx, hy, ryaw = (rects[:, i][None, :] for i in range(5))  # (1, M)
+    dx, dy = rx - bx, ry - by
+    sep = np.zeros(dx.shape, dtype=bool)
+    for yaw in (byaw, ryaw):
+        for k in range(2):
+            a = yaw + k * math.pi / 2
+            ax, ay = np.cos(a), np.sin(a)
+            # projections of both boxes' half extents on the axis
+            rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
+            rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
+            sep |= np.abs(dx * ax + dy * ay) > rb + rr
+    return (~sep).any(axis=1)
+
+
+def ring_candidates(tcp: np.ndarray, bottom: float, d: Direction):
+    """Base poses (N, 3) in the target frame on a regular grid of the ring, with their shoulder
+    radius (N,) and angle off the face normal (N,); None when no base height reaches the tool."""
+    dz = bottom + tcp[2] - R.SHOULDER_Z
+    if abs(dz) >= REACH:
+        return None
+    r_max = math.sqrt(REACH ** 2 - dz ** 2)
+    if r_max <= RING_MIN:
+        return None
+    if d is Direction.PZ:
+        centre, spread = 0.0, math.pi
+    else:
+        n = d.normal
+        centre, spread = math.atan2(n[1], n[0]), SIDE_SPREAD
+    r = RING_MIN + (np.arange(N_RADII) + 0.5) / N_RADII * (r_max - RING_MIN)
+    off = (2 * (np.arange(N_ANGLES) + 0.5) / N_ANGLES - 1) * spread
+    dyaw = (2 * (np.arange(N_YAWS) + 0.5) / N_YAWS - 1) * YAW_SPREAD
+    rr, oo, yy = (a.reshape(-1) for a in np.meshgrid(r, off, dyaw, indexing="ij"))
+    th = centre + oo
+    sx, sy = tcp[0] + rr * np.cos(th), tcp[1] + rr * np.sin(th)
+    yaw = th + math.pi + yy
+    mx, my = R.MOUNT_XY
+    x = sx - (np.cos(yaw) * mx - np.sin(yaw) * my)
+    y = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
+    return np.stack([x, y, yaw], axis=1), rr, np.abs(oo), np.stack([sx, sy], axis=1)
+
+
+def over_length(a: np.ndarray, b: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    """(N,) summed length of the segments a[i] -> b (2-D) inside the rectangles: how far the arm
+    reaches over a table from the shoulder to the tool (the slab clip of each rectangle)."""
+    total = np.zeros(len(a))
+    for cx, cy, hx, hy, yaw in rects:
+        c, s = math.cos(yaw), math.sin(yaw)
+        p0 = np.stack([c * (a[:, 0] - cx) + s * (a[:, 1] - cy), -s * (a[:, 0] - cx) + c * (a[:, 1] - cy)], 1)
+        p1 = np.array([c * (b[0] - cx) + s * (b[1] - cy), -s * (b[0] - cx) + c * (b[1] - cy)])
+        lo, hi = np.zeros(len(a)), np.ones(len(a))
+        for k, h in ((0, hx), (1, hy)):
+            dk = p1[k] - p0[:, k]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t0, t1 = (-h - p0[:, k]) / dk, (h - p0[:, k]) / dk
+            inside = np.abs(p0[:, k]) <= h
+            t_in = np.where(dk == 0, np.where(inside, 0.0, 1.0), np.minimum(t0, t1))
+            t_out = np.where(dk == 0, np.where(inside, 1.0, 0.0), np.maximum(t0, t1))
+            lo, hi = np.maximum(lo, t_in), np.minimum(hi, t_out)
+        total += np.maximum(hi - lo, 0.0) * np.linalg.norm(p1[None] - p0, axis=1)
+    return total
+
+
+def reach_features(size, bottom: float, rects_t: np.ndarray, n_tables: int) -> np.ndarray:
+    """(5, N_REACH) per direction, rects_t: floor_rects in the target's frame (the first
+    n_tables rows the tables).
+
+    Columns: 0 the ring exists; 1 fraction of the ring free; 2-5 fraction free in each radius
+    band (below 0.45 m, 0.45-0.6, 0.6-0.75, beyond); 6 smallest free radius; 7 smallest angle
+    off the normal among free poses; 8 fraction free within 35 deg of the normal (for +z,
+    which has no normal: 0 and the fraction free); 9 the tool
+    height above the floor; 10 the ring's outer radius; 11 the free fraction of the best of
+    the ring's angle slices (the widest opening); 12 the shortest reach over a table from a
+    free pose (shoulder to tool, m); 13, 14 the fraction of free poses reaching less than
+    0.2 / 0.35 m over a table; 15 the shortest such reach within 35 deg of the normal (the
+    arm's links hit the table edge most often when they reach far over it)."""
+    out = np.zeros((len(DIRECTIONS), N_REACH), dtype=np.float32)
+    for di, d in enumerate(DIRECTIONS):
+        g = G.make_grasp("t", d, size)
+        if g is None:
+            continue
+        tcp = np.array(g.pose[0], dtype=np.float64)
+        tcp[2] += size[2] / 2                                       # from the box's bottom
+        out[di, 9] = bottom + tcp[2]
+        ring = ring_candidates(tcp, bottom, d)
+        if ring is None:
+            out[di, 6], out[di, 7], out[di, 12], out[di, 15] = 1.5, math.pi, 1.5, 1.5
+            continue
+        bases, rr, off, shoulders = ring
+        free = ~overlaps(bases, rects_t)
+        out[di, 0] = 1.0
+        out[di, 1] = free.mean()
+        bands = np.digitize(rr, RADIUS_BANDS)
+        for k in range(4):
+            m = bands == k
+            out[di, 2 + k] = free[m].mean() if m.any() else 0.0
+        out[di, 6] = rr[free].min() if free.any() else 1.5
+        if d is Direction.PZ:             # no face normal: keep the features turn-invariant
+            out[di, 7], out[di, 8] = 0.0, out[di, 1]
+        else:
+            out[di, 7] = off[free].min() if free.any() else math.pi
+            out[di, 8] = free[off < math.radians(35)].mean()
+        out[di, 10] = rr.max()
+        out[di, 11] = free.reshape(N_RADII, N_ANGLES, N_YAWS).mean(axis=(0, 2)).max()
+        over = over_length(shoulders[free], tcp[:2], rects_t[:n_tables])
+        narrow = off[free] < math.radians(35) if d is not Direction.PZ else np.ones(len(over), bool)
+        out[di, 12] = over.min() if len(over) else 1.5
+        out[di, 13] = (over < 0.2).mean() if len(over) else 0.0
+        out[di, 14] = (over < 0.35).mean() if len(over) else 0.0
+        out[di, 15] = over[narrow].min() if narrow.any() else 1.5
+    return out
+
+
+def target_reach_features(spec, obj: str, rects: np.ndarray | None = None) -> np.ndarray:
+    """reach_features of box `obj` of a scene at its initial pose."""
+    box = spec.box(obj)
+    rects = floor_rects(spec) if rects is None else rects
+    return reach_features(box.size, spec.bottom(box), rects_in_frame(rects, box.pose), len(spec.tables))

@@ -1,0 +1,81 @@
+"""The exact reach-ring features: the footprint test against the simulator, known rings, turns."""
+import math
+
+import numpy as np
+import pytest
+
+from treetamp.heuristics import features as F
+from treetamp.heuristics import reach as RC
+from treetamp.world.generate import generate_scenes
+from treetamp.world.scenario import Box, Obstacle, SceneSpec, Table
+from treetamp.world.types import DIRECTIONS
+
+
+def _edge_scene(table_x: float = 1.0) -> SceneSpec:
+    """box0 4 cm inside the +x edge of a table; a floor pillar in front of its -y side."""
+    return SceneSpec("r", "t", (-2.0, 0.0, 0.0), (Table("table1", (0.0, 0.0), (2 * table_x, 1.0, 0.7)),),
+                     (Obstacle("pillar", "floor", (table_x + 0.3, -0.9, 0.0), (0.6, 0.6, 1.0)),),
+                     (Box("box0", "table1", (table_x - 0.04, 0.0, 0.0), (0.05, 0.05, 0.12)),), "(Holding box0)")
+
+
+def test_overlap_known_cases():
+    rects = np.array([[0.0, 0.0, 0.5, 0.5, 0.0]])
+    bases = np.array([[0.0, 0.0, 0.0], [0.76, 0.0, 0.0], [0.74, 0.0, 0.0], [0.84, 0.0, math.pi / 4]])
+    # touching at 0.75; a 45 deg square reaches 0.354 m: its corner overlaps at 0.84 - 0.354 < 0.5
+    assert RC.overlaps(bases, rects).tolist() == [True, False, True, True]
+    assert not RC.overlaps(np.array([[0.9, 0.0, math.pi / 4]]), rects)[0]
+
+
+def test_over_table_length():
+    rects = np.array([[0.0, 0.0, 0.5, 0.5, 0.0], [3.0, 0.0, 0.2, 0.2, 0.0]])
+    a = np.array([[-1.0, 0.0], [0.0, 0.2], [-1.0, -0.7], [-1.0, -1.0]])
+    length = RC.over_length(a, np.array([0.0, 0.0]), rects)
+    assert length == pytest.approx([0.5, 0.2, 0.5 * math.hypot(1.0, 0.7), 0.5 * math.sqrt(2)])
+
+
+def test_footprint_agrees_with_the_simulator():
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+
+    spec = generate_scenes("cluttered", 1, 3)[0]
+    rects = RC.floor_rects(spec)
+    box = spec.boxes[0]
+    agree = n = 0
+    with World(spec) as w:
+        cc = PickStreams(w).cc
+        c, s = math.cos(box.pose[2]), math.sin(box.pose[2])
+        for d in DIRECTIONS[1:]:
+            g = RC.G.make_grasp("t", d, box.size)
+            tcp = np.array(g.pose[0])
+            tcp[2] += box.size[2] / 2
+            bases = RC.ring_candidates(tcp, spec.bottom(box), d)[0][::5]
+            free = ~RC.overlaps(bases, RC.rects_in_frame(rects, box.pose))
+            for q, f in zip(bases, free):
+                world_q = (box.pose[0] + c * q[0] - s * q[1], box.pose[1] + s * q[0] + c * q[1], q[2] + box.pose[2])
+                agree += (cc.base_check(world_q) is None) == f
+                n += 1
+    assert n > 300 and agree / n > 0.98
+
+
+def test_known_rings():
+    f = RC.target_reach_features(_edge_scene(), "box0")
+    px, nx, py, ny = (DIRECTIONS.index(d) for d in DIRECTIONS[1:])
+    assert f.shape == (5, RC.N_REACH) and np.all(f[:, 0] == 1)
+    assert f[px, 1] > 0.5                     # outward face: most of its ring is free floor
+    assert f[nx, 1] < 0.05                    # inward face: its ring lies over the table
+    assert f[ny, 1] < f[py, 1]                # the pillar takes part of the -y side's ring
+    # a box 1.2 m inside a large table: no side has any free base
+    big = SceneSpec("b", "t", (-3.0, 0.0, 0.0), (Table("table1", (0.0, 0.0), (2.4, 2.4, 0.7)),), (),
+                    (Box("box0", "table1", (0.0, 0.0, 0.3), (0.05, 0.05, 0.12)),), "(Holding box0)")
+    assert np.all(RC.target_reach_features(big, "box0")[:, 1] == 0)
+
+
+def test_quarter_turn_permutes_directions():
+    a = RC.target_reach_features(_edge_scene(), "box0")
+    turned = _edge_scene()
+    # the same scene with the box turned by -90 deg is the scene turned by +90 deg about it
+    b0 = turned.boxes[0]
+    turned = SceneSpec(turned.name, turned.family, turned.robot_base, turned.tables, turned.obstacles,
+                       (Box("box0", "table1", (b0.pose[0], b0.pose[1], -math.pi / 2), b0.size),), turned.goal)
+    b = RC.target_reach_features(turned, "box0")
+    assert np.allclose(F.rotate_reach(a, 1), b, atol=1e-5)
