@@ -59,7 +59,7 @@ class Models:
             meta = json.loads(str(z["meta"]))
         from treetamp.heuristics.features import FEATURE_VERSION
 
-        if int(meta.get("features", 0)) != FEATURE_VERSION:
+        if int(meta.get("features", 0)) not in (1, FEATURE_VERSION):
             from treetamp.errors import InputError
 
             raise InputError(f"{path} was trained on feature version {meta.get('features')}, this treetamp "
@@ -100,7 +100,8 @@ class Models:
         emb = self.embed(images)
         s = np.asarray(scalars, dtype=np.float32).reshape(emb.shape[0], -1)
         r = np.asarray(reach, dtype=np.float32).reshape(emb.shape[0], 5, -1)
-        head = np.stack([head_inputs(im, sc, rc) for im, sc, rc in zip(images, s, r)])
+        v1 = int(self.meta.get("features", 0)) == 1         # trained before the reach features
+        head = np.stack([head_inputs(im, sc, None if v1 else rc) for im, sc, rc in zip(images, s, r)])
         return _sigmoid(self.direction_logits(emb, head)) * (s[:, 4:9] > 0.5), emb
 
     # ------------------------------------------------------------ base network
