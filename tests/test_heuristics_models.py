@@ -58,7 +58,7 @@ def test_shipped_models_load_without_torch():
 
     code = ("import sys; from treetamp.heuristics.nn import Models; m = Models.load(); "
             "import numpy as np; p, e = m.direction_probs(np.zeros((1, 2, 48, 48), np.float32), "
-            "np.array([[0.05, 0.05, 0.12, 0.7, 1, 1, 1, 1, 1]], np.float32), np.zeros((1, 5, 16), np.float32)); "
+            "np.array([[0.05, 0.05, 0.12, 0.7, 1, 1, 1, 1, 1]], np.float32), np.zeros((1, 5, 20), np.float32)); "
             "assert p.shape == (1, 5) and 'torch' not in sys.modules; print('ok')")
     assert (MODELS / "heuristics.npz").exists()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -70,6 +70,21 @@ def test_known_rings():
     assert np.all(RC.target_reach_features(big, "box0")[:, 1] == 0)
 
 
+def test_clutter_in_the_forearm_corridor():
+    """A tall box between the table edge and the target closes the corridors straight ahead,
+    not the floor: the free fraction stays, the clear-corridor fraction drops."""
+    s = _edge_scene()
+    target = Box("box0", "table1", (0.7, 0.0, 0.0), (0.05, 0.05, 0.12))
+    wall = Box("box1", "table1", (0.85, 0.0, 0.0), (0.06, 0.3, 0.3))
+    plain = SceneSpec(s.name, s.family, s.robot_base, s.tables, s.obstacles, (target,), s.goal)
+    walled = SceneSpec(s.name, s.family, s.robot_base, s.tables, s.obstacles, (target, wall), s.goal)
+    a, b = RC.target_reach_features(plain, "box0"), RC.target_reach_features(walled, "box0")
+    px = 1
+    assert a[px, 1] == b[px, 1] > 0.2
+    assert a[px, 16] == 1.0 and a[px, 18] == 1.0
+    assert b[px, 16] < 0.6 and b[px, 18] < 0.6
+
+
 def test_quarter_turn_permutes_directions():
     a = RC.target_reach_features(_edge_scene(), "box0")
     turned = _edge_scene()

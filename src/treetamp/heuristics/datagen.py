@@ -168,8 +168,7 @@ def add_reach(files) -> int:
                                      "makes: move it away and label the scene again", str(f))
         finally:
             renderer.close()
-        rects = RC.floor_rects(spec)
-        arrays["reach"] = np.stack([RC.target_reach_features(spec, str(t), rects) for t in arrays["targets"]]
+        arrays["reach"] = np.stack([RC.target_reach_features(spec, str(t)) for t in arrays["targets"]]
                                    ) if len(arrays["targets"]) else np.zeros((0, 5, RC.N_REACH), np.float32)
         tmp = f.with_suffix(".tmp.npz")
         np.savez_compressed(tmp, **arrays)

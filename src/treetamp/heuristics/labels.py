@@ -108,7 +108,6 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
     try:
         streams = PickStreams(world)
         imgs, scal, reach, dlab, dreason = [], [], [], [], []
-        rects = RC.floor_rects(spec)
         bt, bd, bf, bs, bl, bsw = [], [], [], [], [], []
         for ti, obj in enumerate(names):
             size = world.sizes[obj]
@@ -117,7 +116,7 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
             sc = F.target_scalars(size, bottom)
             imgs.append(img.astype(np.float16))
             scal.append(sc)
-            reach.append(RC.target_reach_features(spec, obj, rects))
+            reach.append(RC.target_reach_features(spec, obj))
             row, why = [], []
             for di, d in enumerate(DIRECTIONS):
                 rng = _rng(spec.name, obj, di, seed)

@@ -15,6 +15,7 @@ permutes the direction axis (features.rotate_labels on axis -2).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,8 +26,32 @@ from treetamp.world.types import DIRECTIONS, Direction
 
 N_RADII, N_ANGLES, N_YAWS = 8, 24, 3
 RADIUS_BANDS = (0.45, 0.6, 0.75)          # m: shoulder-to-tool horizontal distance bands
-N_REACH = 16                               # features per direction (reach_features)
+N_REACH = 20                               # features per direction (reach_features)
 FOOT_HALF = R.BASE_SIZE[0] / 2
+CORRIDOR = 0.05                            # m: half width of the forearm's corridor
+HAND_LENGTH = 0.15                         # m before the tool point left to the hand (sample-grasp)
+TALL = 0.10                                # m above the tool point: surely in the arm's way
+
+
+@dataclass(frozen=True)
+class Surroundings:
+    """A target's surroundings in its own frame, as rectangles (rows cx, cy, half x, half y, yaw)."""
+
+    floor: np.ndarray          # (M, 5) tables first, then floor obstacles: what the base can hit
+    n_tables: int
+    clutter: np.ndarray        # (K, 5) other boxes and obstacles standing on tables
+    clutter_top: np.ndarray    # (K,) their top heights above the floor
+
+
+def surroundings(spec, obj: str) -> Surroundings:
+    """What reach_features needs of a scene, around box `obj` at its initial pose."""
+    box = spec.box(obj)
+    others = [b for b in spec.boxes if b.name != obj] + [o for o in spec.obstacles if o.on != "floor"]
+    clutter = np.array([(o.pose[0], o.pose[1], o.size[0] / 2, o.size[1] / 2, o.pose[2]) for o in others],
+                       dtype=np.float64).reshape(-1, 5)
+    top = np.array([spec.bottom(o) + o.size[2] for o in others], dtype=np.float64)
+    return Surroundings(rects_in_frame(floor_rects(spec), box.pose), len(spec.tables),
+                        rects_in_frame(clutter, box.pose), top)
 
 
 def floor_rects(spec) -> np.ndarray:
@@ -96,30 +121,33 @@ def ring_candidates(tcp: np.ndarray, bottom: float, d: Direction):
     return np.stack([x, y, yaw], axis=1), rr, np.abs(oo), np.stack([sx, sy], axis=1)
 
 
-def over_length(a: np.ndarray, b: np.ndarray, rects: np.ndarray) -> np.ndarray:
-    """(N,) summed length of the segments a[i] -> b (2-D) inside the rectangles: how far the arm
-    reaches over a table from the shoulder to the tool (the slab clip of each rectangle)."""
-    total = np.zeros(len(a))
-    for cx, cy, hx, hy, yaw in rects:
-        c, s = math.cos(yaw), math.sin(yaw)
-        p0 = np.stack([c * (a[:, 0] - cx) + s * (a[:, 1] - cy), -s * (a[:, 0] - cx) + c * (a[:, 1] - cy)], 1)
-        p1 = np.array([c * (b[0] - cx) + s * (b[1] - cy), -s * (b[0] - cx) + c * (b[1] - cy)])
-        lo, hi = np.zeros(len(a)), np.ones(len(a))
-        for k, h in ((0, hx), (1, hy)):
-            dk = p1[k] - p0[:, k]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t0, t1 = (-h - p0[:, k]) / dk, (h - p0[:, k]) / dk
-            inside = np.abs(p0[:, k]) <= h
-            t_in = np.where(dk == 0, np.where(inside, 0.0, 1.0), np.minimum(t0, t1))
-            t_out = np.where(dk == 0, np.where(inside, 1.0, 0.0), np.maximum(t0, t1))
-            lo, hi = np.maximum(lo, t_in), np.minimum(hi, t_out)
-        total += np.maximum(hi - lo, 0.0) * np.linalg.norm(p1[None] - p0, axis=1)
-    return total
+def over_length(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float = 0.0) -> np.ndarray:
+    """(N,) summed length of the segments a[i] -> b[i] (2-D; b may be one point) inside the
+    rectangles grown by `grow`: how far the arm reaches over a table from the shoulder to the
+    tool (the slab clip of each rectangle, all pairs at once)."""
+    b = np.broadcast_to(np.asarray(b, dtype=np.float64), a.shape)
+    if len(rects) == 0 or len(a) == 0:
+        return np.zeros(len(a))
+    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))       # (1, M)
+    c, s = np.cos(yaw), np.sin(yaw)
+    ax, ay, bx, by = (v[:, None] for v in (a[:, 0], a[:, 1], b[:, 0], b[:, 1]))
+    p0 = (c * (ax - cx) + s * (ay - cy), -s * (ax - cx) + c * (ay - cy))  # (N, M) each
+    p1 = (c * (bx - cx) + s * (by - cy), -s * (bx - cx) + c * (by - cy))
+    lo, hi = np.zeros(p0[0].shape), np.ones(p0[0].shape)
+    for k, h in ((0, hx + grow), (1, hy + grow)):
+        dk = p1[k] - p0[k]
+        flat = np.abs(dk) < 1e-12
+        safe = np.where(flat, 1.0, dk)
+        t0, t1 = (-h - p0[k]) / safe, (h - p0[k]) / safe
+        inside = np.abs(p0[k]) <= h
+        lo = np.maximum(lo, np.where(flat, np.where(inside, 0.0, 1.0), np.minimum(t0, t1)))
+        hi = np.minimum(hi, np.where(flat, np.where(inside, 1.0, 0.0), np.maximum(t0, t1)))
+    seg = np.hypot(p1[0] - p0[0], p1[1] - p0[1])
+    return (np.maximum(hi - lo, 0.0) * seg).sum(axis=1)
 
 
-def reach_features(size, bottom: float, rects_t: np.ndarray, n_tables: int) -> np.ndarray:
-    """(5, N_REACH) per direction, rects_t: floor_rects in the target's frame (the first
-    n_tables rows the tables).
+def reach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
+    """(5, N_REACH) per direction, for a box of `size` whose bottom is at `bottom`.
 
     Columns: 0 the ring exists; 1 fraction of the ring free; 2-5 fraction free in each radius
     band (below 0.45 m, 0.45-0.6, 0.6-0.75, beyond); 6 smallest free radius; 7 smallest angle
@@ -129,7 +157,12 @@ def reach_features(size, bottom: float, rects_t: np.ndarray, n_tables: int) -> n
     the ring's angle slices (the widest opening); 12 the shortest reach over a table from a
     free pose (shoulder to tool, m); 13, 14 the fraction of free poses reaching less than
     0.2 / 0.35 m over a table; 15 the shortest such reach within 35 deg of the normal (the
-    arm's links hit the table edge most often when they reach far over it)."""
+    arm's links hit the table edge most often when they reach far over it); 16 the fraction
+    of free poses whose forearm corridor (shoulder to HAND_LENGTH before the tool, CORRIDOR
+    each side) meets no clutter rising above the tool point, 17 the same and reaching less
+    than 0.35 m over a table, 18 the fraction meeting no clutter TALL above the tool point,
+    19 the shortest reach over a table from a pose with a clear corridor."""
+    rects_t, n_tables = env.floor, env.n_tables
     out = np.zeros((len(DIRECTIONS), N_REACH), dtype=np.float32)
     for di, d in enumerate(DIRECTIONS):
         g = G.make_grasp("t", d, size)
@@ -140,7 +173,7 @@ def reach_features(size, bottom: float, rects_t: np.ndarray, n_tables: int) -> n
         out[di, 9] = bottom + tcp[2]
         ring = ring_candidates(tcp, bottom, d)
         if ring is None:
-            out[di, 6], out[di, 7], out[di, 12], out[di, 15] = 1.5, math.pi, 1.5, 1.5
+            out[di, 6], out[di, 7], out[di, 12], out[di, 15], out[di, 19] = 1.5, math.pi, 1.5, 1.5, 1.5
             continue
         bases, rr, off, shoulders = ring
         free = ~overlaps(bases, rects_t)
@@ -158,17 +191,30 @@ def reach_features(size, bottom: float, rects_t: np.ndarray, n_tables: int) -> n
             out[di, 8] = free[off < math.radians(35)].mean()
         out[di, 10] = rr.max()
         out[di, 11] = free.reshape(N_RADII, N_ANGLES, N_YAWS).mean(axis=(0, 2)).max()
-        over = over_length(shoulders[free], tcp[:2], rects_t[:n_tables])
+        # The shoulder depends on (radius, angle) only, not on the base's yaw: reach over the
+        # tables and the corridors once per shoulder, then spread over the yaws.
+        sh = shoulders[::N_YAWS]
+        over_all = np.repeat(over_length(sh, tcp[:2], rects_t[:n_tables]), N_YAWS)
+        line = tcp[:2] - sh
+        end = tcp[:2] - line * np.minimum(1.0, HAND_LENGTH / np.linalg.norm(line, axis=1))[:, None]
+        h = bottom + tcp[2]
+        low_all = np.repeat(over_length(sh, end, env.clutter[env.clutter_top > h - 0.02], CORRIDOR) == 0, N_YAWS)
+        tall_all = np.repeat(over_length(sh, end, env.clutter[env.clutter_top > h + TALL], CORRIDOR) == 0, N_YAWS)
+        over, low, tall = over_all[free], low_all[free], tall_all[free]
         narrow = off[free] < math.radians(35) if d is not Direction.PZ else np.ones(len(over), bool)
-        out[di, 12] = over.min() if len(over) else 1.5
-        out[di, 13] = (over < 0.2).mean() if len(over) else 0.0
-        out[di, 14] = (over < 0.35).mean() if len(over) else 0.0
+        any_free = len(over) > 0
+        out[di, 12] = over.min() if any_free else 1.5
+        out[di, 13] = (over < 0.2).mean() if any_free else 0.0
+        out[di, 14] = (over < 0.35).mean() if any_free else 0.0
         out[di, 15] = over[narrow].min() if narrow.any() else 1.5
+        out[di, 16] = low.mean() if any_free else 0.0
+        out[di, 17] = (low & (over < 0.35)).mean() if any_free else 0.0
+        out[di, 18] = tall.mean() if any_free else 0.0
+        out[di, 19] = over[low].min() if low.any() else 1.5
     return out
 
 
-def target_reach_features(spec, obj: str, rects: np.ndarray | None = None) -> np.ndarray:
+def target_reach_features(spec, obj: str) -> np.ndarray:
     """reach_features of box `obj` of a scene at its initial pose."""
     box = spec.box(obj)
-    rects = floor_rects(spec) if rects is None else rects
-    return reach_features(box.size, spec.bottom(box), rects_in_frame(rects, box.pose), len(spec.tables))
+    return reach_features(box.size, spec.bottom(box), surroundings(spec, obj))
