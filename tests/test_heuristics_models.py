@@ -27,7 +27,7 @@ def test_exported_equals_pytorch(tmp_path):
     rng = np.random.default_rng(0)
     s_mean, s_std = rng.normal(size=F.N_HEAD).astype(np.float32), rng.uniform(0.5, 2, F.N_HEAD).astype(np.float32)
     b_mean, b_std = rng.normal(size=F.N_BASE_FEATURES).astype(np.float32), rng.uniform(0.5, 2, F.N_BASE_FEATURES).astype(np.float32)
-    export(d, b, s_mean, s_std, b_mean, b_std, {"test": True, "features": F.FEATURE_VERSION},
+    export(d, b, s_mean, s_std, b_mean, b_std, {"test": True, "features": F.FEATURE_VERSION, "head": "shared"},
            tmp_path / "heuristics.npz")
     m = Models.load(tmp_path)
     imgs = rng.uniform(-0.8, 0.3, (3, 2, F.RES, F.RES)).astype(np.float32)

@@ -287,6 +287,16 @@ def _n_reach() -> int:
 
 
 N_HEAD = N_SCALARS + 5 * N_DIR_FEATURES + 5 * _n_reach()
+N_PER_DIRECTION = N_DIR_FEATURES + _n_reach()
+
+
+def per_direction_split(head, cat, reshape):
+    """(N, 5, N_PER_DIRECTION) of head inputs (N, N_HEAD): each direction's map and reach
+    features side by side. `cat`/`reshape` are the array library's (NumPy or torch)."""
+    n = head.shape[0]
+    a = N_SCALARS + 5 * N_DIR_FEATURES
+    return cat([reshape(head[:, N_SCALARS:a], (n, 5, N_DIR_FEATURES)),
+                reshape(head[:, a:], (n, 5, _n_reach()))], 2)
 
 
 def head_inputs(img: np.ndarray, scalars: np.ndarray, reach: np.ndarray | None) -> np.ndarray:

@@ -5,8 +5,12 @@ same layouts). Architecture (mirrored exactly by train.py):
 
 - trunk: 3 x [conv 3x3 (padding 1) -> ReLU -> max-pool 2], flatten (C, H, W), linear -> ReLU:
   a (2, 48, 48) height-map pair -> an embedding of `EMBED` numbers.
-- direction head: [embedding, normalised head inputs (features.head_inputs: the scalars and
-  per-direction map features)] -> linear -> ReLU -> linear -> 5 logits.
+- direction head, shared by the five directions (feature version 2): for direction d,
+  [embedding, normalised scalars, d's normalised map and reach features
+  (features.per_direction_split of features.head_inputs), one-hot d] -> linear -> ReLU ->
+  linear -> ReLU -> linear -> d's logit. Sharing lets every side label teach the same
+  "corridor and ring -> feasible" function. (Version-1 models: one joint head over all
+  inputs -> 5 logits; still loadable.)
 - base network (an MLP): [embedding, normalised scalars, direction one-hot, normalised
   candidate features] -> linear -> ReLU -> linear -> ReLU -> linear -> 1 logit.
   It reuses the direction network's trunk embedding as its "features of the surroundings".
@@ -22,6 +26,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 MODELS = Path(__file__).resolve().parent.parent / "data" / "models"
 EMBED = 64
+HEAD_HIDDEN = (96, 48)            # the shared direction head (feature version 2)
 
 
 def conv3x3_relu_pool(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -85,9 +90,20 @@ class Models:
     def direction_logits(self, emb: np.ndarray, head: np.ndarray) -> np.ndarray:
         """emb (N, EMBED), head (N, N_HEAD) = features.head_inputs per target."""
         p = self.p
-        h = np.concatenate([emb, (np.asarray(head, np.float32) - p["scalar_mean"]) / p["scalar_std"]], axis=1)
-        h = np.maximum(h @ p["dir.head0.weight"].T + p["dir.head0.bias"], 0.0)
-        return h @ p["dir.head1.weight"].T + p["dir.head1.bias"]
+        s = (np.asarray(head, np.float32) - p["scalar_mean"]) / p["scalar_std"]
+        if self.meta.get("head") != "shared":           # feature version 1: one joint head
+            h = np.maximum(np.concatenate([emb, s], 1) @ p["dir.head0.weight"].T + p["dir.head0.bias"], 0.0)
+            return h @ p["dir.head1.weight"].T + p["dir.head1.bias"]
+        from treetamp.heuristics import features as F
+
+        n = emb.shape[0]
+        per = F.per_direction_split(s, lambda xs, axis: np.concatenate(xs, axis), np.reshape)
+        x = np.concatenate([np.broadcast_to(emb[:, None], (n, 5, emb.shape[1])),
+                            np.broadcast_to(s[:, None, :F.N_SCALARS], (n, 5, F.N_SCALARS)), per,
+                            np.broadcast_to(np.eye(5, dtype=np.float32), (n, 5, 5))], 2)
+        for i in range(2):
+            x = np.maximum(x @ p[f"dir.head{i}.weight"].T + p[f"dir.head{i}.bias"], 0.0)
+        return (x @ p["dir.head2.weight"].T + p["dir.head2.bias"])[..., 0]
 
     def direction_probs(self, images: np.ndarray, scalars: np.ndarray, reach: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ import numpy as np
 
 from treetamp.heuristics import features as F
 from treetamp.heuristics.metrics import binary_metrics
-from treetamp.heuristics.nn import EMBED
+from treetamp.heuristics.nn import EMBED, HEAD_HIDDEN
 
 
 def _torch():
@@ -45,15 +45,22 @@ def build_models():
             return torch.relu(self.fc(x.flatten(1)))
 
     class DirectionNet(nn.Module):
+        """Trunk + one head shared by the five directions (nn.py, "shared head")."""
+
         def __init__(self) -> None:
             super().__init__()
             self.trunk = Trunk()
-            self.head0 = nn.Linear(EMBED + F.N_HEAD, 64)
-            self.head1 = nn.Linear(64, 5)
+            self.head0 = nn.Linear(EMBED + F.N_SCALARS + F.N_PER_DIRECTION + 5, HEAD_HIDDEN[0])
+            self.head1 = nn.Linear(HEAD_HIDDEN[0], HEAD_HIDDEN[1])
+            self.head2 = nn.Linear(HEAD_HIDDEN[1], 1)
 
         def forward(self, img, scal, return_embedding: bool = False):
             e = self.trunk(img)
-            out = self.head1(torch.relu(self.head0(torch.cat([e, scal], 1))))
+            n = e.shape[0]
+            per = F.per_direction_split(scal, torch.cat, lambda x, shape: x.reshape(shape))
+            x = torch.cat([e[:, None].expand(n, 5, EMBED), scal[:, None, :F.N_SCALARS].expand(n, 5, F.N_SCALARS),
+                           per, torch.eye(5)[None].expand(n, 5, 5)], 2)
+            out = self.head2(torch.relu(self.head1(torch.relu(self.head0(x)))))[..., 0]
             return (out, e) if return_embedding else out
 
     class BaseNet(nn.Module):
@@ -165,7 +172,7 @@ def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int 
     pd = 1 / (1 + np.exp(-np.concatenate(logits)[:T])) * (data["scalars"][:, 4:9] > 0.5)
     train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
                      "base_position": binary_metrics(yb[: len(yb) // 4], pb)}
-    meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION,
+    meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION, "head": "shared",
             "train_data": str(data_dir), "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
             "train_scenes": int(len(data["scenes"])), "train_targets": int(T),
             "train_direction_labels": int(data["direction"].size), "train_base_labels": int(len(yb) // 4),
