@@ -5,7 +5,7 @@ import pytest
 from treetamp.heuristics import features as F
 from treetamp.heuristics.metrics import auroc, binary_metrics
 from treetamp.heuristics.nn import MODELS, Models
-from treetamp.heuristics.reach import N_REACH
+from treetamp.heuristics.reach import N_CANDIDATE, N_REACH
 
 
 def test_auroc():
@@ -26,7 +26,7 @@ def test_exported_equals_pytorch(tmp_path):
     d, b = DirectionNet().eval(), BaseNet().eval()
     rng = np.random.default_rng(0)
     s_mean, s_std = rng.normal(size=F.N_HEAD).astype(np.float32), rng.uniform(0.5, 2, F.N_HEAD).astype(np.float32)
-    b_mean, b_std = rng.normal(size=F.N_BASE_FEATURES).astype(np.float32), rng.uniform(0.5, 2, F.N_BASE_FEATURES).astype(np.float32)
+    b_mean, b_std = rng.normal(size=N_CANDIDATE).astype(np.float32), rng.uniform(0.5, 2, N_CANDIDATE).astype(np.float32)
     export(d, b, s_mean, s_std, b_mean, b_std, {"test": True, "features": F.FEATURE_VERSION, "head": "shared"},
            tmp_path / "heuristics.npz")
     m = Models.load(tmp_path)
@@ -42,14 +42,12 @@ def test_exported_equals_pytorch(tmp_path):
     assert np.allclose(m.direction_logits(emb, head), lo.numpy(), atol=1e-4)
     probs, _ = m.direction_probs(imgs, sc, reach)
     assert np.allclose(probs, 1 / (1 + np.exp(-lo.numpy())), atol=1e-5)
-    feats = rng.normal(size=(7, F.N_BASE_FEATURES)).astype(np.float32)
+    feats = rng.normal(size=(7, N_CANDIDATE)).astype(np.float32)
     dirs = np.array([0, 1, 2, 3, 4, 0, 1])
-    t = np.array([0, 1, 2, 0, 1, 2, 0])
-    x = np.concatenate([emb[t], (sc[t] - s_mean[:9]) / s_std[:9], np.eye(5, dtype=np.float32)[dirs],
-                        (feats - b_mean) / b_std], 1)
+    x = np.concatenate([(feats - b_mean) / b_std, (dirs == 0).astype(np.float32)[:, None]], 1)
     with torch.no_grad():
         ref = b(torch.from_numpy(x)).numpy()
-    assert np.allclose(m.base_logits(emb[t], sc[t], dirs, feats), ref, atol=1e-4)
+    assert np.allclose(m.base_logits(dirs, feats), ref, atol=1e-4)
 
 
 def test_shipped_models_load_without_torch():

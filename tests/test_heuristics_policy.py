@@ -24,7 +24,7 @@ class FakeModels:
     def direction_probs(self, images, scalars, reach):
         return self.probs[None], np.zeros((1, 64), np.float32)
 
-    def base_probs(self, emb, scalars, direction, feats):
+    def base_probs(self, direction, feats):
         return 1.0 - self._seeds[:, 0]
 
 

@@ -115,7 +115,7 @@ def load_dataset(path) -> dict[str, np.ndarray]:
         raise InputError(f"no labelled scenes (shards/*.npz) in {path}", str(path))
     add_reach(files)
     keys_t = ("images", "scalars", "reach", "direction", "reason")
-    keys_b = ("base_direction", "base_features", "base_seed", "base_label", "base_sweep")
+    keys_b = ("base_direction", "base_features", "base_candidate", "base_seed", "base_label", "base_sweep")
     acc: dict[str, list] = {k: [] for k in keys_t + keys_b + ("base_target", "target_scene", "target_family")}
     offset = 0
     scenes = []
@@ -136,8 +136,8 @@ def load_dataset(path) -> dict[str, np.ndarray]:
 
 
 def add_reach(files) -> int:
-    """Write the reach-ring features (reach.py, feature version 2) into shards labelled before
-    they existed (or with another number of them): the scene is regenerated from the shard's (family, seed, index) and must
+    """Write the reach-ring features and the base samples' candidate features (reach.py,
+    feature version 2) into shards labelled before they existed (or with other counts): the scene is regenerated from the shard's (family, seed, index) and must
     render the very images stored in the shard, or the shard is refused (the generator has
     changed since: relabel it). Returns how many shards were upgraded."""
     from treetamp.errors import InputError
@@ -147,7 +147,8 @@ def add_reach(files) -> int:
     todo = []
     for f in files:
         with np.load(f) as z:
-            if "reach" not in z.files or z["reach"].shape[-1] != RC.N_REACH:
+            if ("reach" not in z.files or z["reach"].shape[-1] != RC.N_REACH or "base_candidate" not in z.files
+                    or z["base_candidate"].shape[-1] != RC.N_CANDIDATE):
                 todo.append(f)
     need: dict[tuple[str, int], int] = {}
     for f in todo:
@@ -170,6 +171,8 @@ def add_reach(files) -> int:
             renderer.close()
         arrays["reach"] = np.stack([RC.target_reach_features(spec, str(t)) for t in arrays["targets"]]
                                    ) if len(arrays["targets"]) else np.zeros((0, 5, RC.N_REACH), np.float32)
+        arrays["base_candidate"] = RC.candidates_of_samples(arrays["base_features"], arrays["base_direction"],
+                                                           arrays["base_target"], spec, arrays["targets"])
         tmp = f.with_suffix(".tmp.npz")
         np.savez_compressed(tmp, **arrays)
         os.replace(tmp, f)

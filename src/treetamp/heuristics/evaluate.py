@@ -26,8 +26,7 @@ def predict(models: Models, data) -> tuple[np.ndarray, np.ndarray]:
     pd = np.concatenate(pd) if pd else np.zeros((0, 5))
     emb = np.concatenate(emb) if emb else np.zeros((0, 64))
     t = data["base_target"]
-    pb = (1 / (1 + np.exp(-models.base_logits(emb[t], data["scalars"][t], data["base_direction"].astype(int),
-                                              data["base_features"])))) if len(t) else np.zeros(0)
+    pb = models.base_probs(data["base_direction"].astype(int), data["base_candidate"]) if len(t) else np.zeros(0)
     return pd, pb
 
 

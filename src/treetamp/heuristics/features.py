@@ -299,11 +299,8 @@ def per_direction_split(head, cat, reshape):
                 reshape(head[:, a:], (n, 5, _n_reach()))], 2)
 
 
-def head_inputs(img: np.ndarray, scalars: np.ndarray, reach: np.ndarray | None) -> np.ndarray:
+def head_inputs(img: np.ndarray, scalars: np.ndarray, reach: np.ndarray) -> np.ndarray:
     """(N_HEAD,) what the direction head sees beside the CNN embedding: the scalars, the
-    per-direction map features and the per-direction reach-ring features (reach.py; None for
-    a feature-version-1 model, which had none)."""
-    parts = [np.asarray(scalars, np.float32)[:N_SCALARS], direction_features(img, scalars).reshape(-1)]
-    if reach is not None:
-        parts.append(np.asarray(reach, np.float32).reshape(-1))
-    return np.concatenate(parts)
+    per-direction map features and the per-direction reach-ring features (reach.py)."""
+    return np.concatenate([np.asarray(scalars, np.float32)[:N_SCALARS], direction_features(img, scalars).reshape(-1),
+                           np.asarray(reach, np.float32).reshape(-1)])

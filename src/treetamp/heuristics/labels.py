@@ -82,7 +82,8 @@ class SceneLabels:
     reason: np.ndarray          # (T, 5) int8, index into REASONS
     base_target: np.ndarray     # (B,) int32 row of the target
     base_direction: np.ndarray  # (B,) int8
-    base_features: np.ndarray   # (B, N_BASE_FEATURES) float32
+    base_features: np.ndarray   # (B, N_BASE_FEATURES) float32: the sample's pose and tool point
+    base_candidate: np.ndarray  # (B, reach.N_CANDIDATE) float32: what the base network sees
     base_seed: np.ndarray       # (B, 3) float32
     base_label: np.ndarray      # (B,) int8
     base_sweep: np.ndarray      # (B,) bool: from the sweep (not a uniform sample)
@@ -92,6 +93,7 @@ class SceneLabels:
                 "reach": self.reach,
                 "direction": self.direction, "reason": self.reason, "base_target": self.base_target,
                 "base_direction": self.base_direction, "base_features": self.base_features,
+                "base_candidate": self.base_candidate,
                 "base_seed": self.base_seed, "base_label": self.base_label, "base_sweep": self.base_sweep}
 
 
@@ -131,13 +133,14 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
             dlab.append(row)
             dreason.append(why)
         T = len(names)
+        bf_a = np.array(bf, dtype=np.float32).reshape(-1, F.N_BASE_FEATURES)
+        bt_a, bd_a = np.array(bt, dtype=np.int32), np.array(bd, dtype=np.int8)
         return SceneLabels(
             list(names), np.stack(imgs) if T else np.zeros((0, 2, F.RES, F.RES), np.float16),
             np.stack(scal) if T else np.zeros((0, F.N_SCALARS), np.float32),
             np.stack(reach) if T else np.zeros((0, 5, RC.N_REACH), np.float32),
             np.array(dlab, dtype=np.int8).reshape(T, 5), np.array(dreason, dtype=np.int8).reshape(T, 5),
-            np.array(bt, dtype=np.int32), np.array(bd, dtype=np.int8),
-            np.array(bf, dtype=np.float32).reshape(-1, F.N_BASE_FEATURES),
+            bt_a, bd_a, bf_a, RC.candidates_of_samples(bf_a, bd_a, bt_a, spec, names),
             np.array(bs, dtype=np.float32).reshape(-1, 3), np.array(bl, dtype=np.int8),
             np.array(bsw, dtype=bool))
     finally:

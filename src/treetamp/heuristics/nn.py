@@ -9,11 +9,12 @@ same layouts). Architecture (mirrored exactly by train.py):
   [embedding, normalised scalars, d's normalised map and reach features
   (features.per_direction_split of features.head_inputs), one-hot d] -> linear -> ReLU ->
   linear -> ReLU -> linear -> d's logit. Sharing lets every side label teach the same
-  "corridor and ring -> feasible" function. (Version-1 models: one joint head over all
-  inputs -> 5 logits; still loadable.)
-- base network (an MLP): [embedding, normalised scalars, direction one-hot, normalised
-  candidate features] -> linear -> ReLU -> linear -> ReLU -> linear -> 1 logit.
-  It reuses the direction network's trunk embedding as its "features of the surroundings".
+  "corridor and ring -> feasible" function.
+- base network (an MLP): [normalised exact geometry of the candidate (reach.candidate_features:
+  free footprint, shoulder-to-tool distance and height, angle off the face normal, reach over
+  the table, forearm corridor, ...), 1 for a top grasp] -> linear -> ReLU -> linear -> ReLU ->
+  linear -> 1 logit. No image: the geometry generalises (held-out AUROC 0.99 against 0.96
+  for the version-1 network on the CNN embedding and coarse-map features).
 """
 from __future__ import annotations
 
@@ -64,7 +65,7 @@ class Models:
             meta = json.loads(str(z["meta"]))
         from treetamp.heuristics.features import FEATURE_VERSION
 
-        if int(meta.get("features", 0)) not in (1, FEATURE_VERSION):
+        if int(meta.get("features", 0)) != FEATURE_VERSION:
             from treetamp.errors import InputError
 
             raise InputError(f"{path} was trained on feature version {meta.get('features')}, this treetamp "
@@ -91,9 +92,6 @@ class Models:
         """emb (N, EMBED), head (N, N_HEAD) = features.head_inputs per target."""
         p = self.p
         s = (np.asarray(head, np.float32) - p["scalar_mean"]) / p["scalar_std"]
-        if self.meta.get("head") != "shared":           # feature version 1: one joint head
-            h = np.maximum(np.concatenate([emb, s], 1) @ p["dir.head0.weight"].T + p["dir.head0.bias"], 0.0)
-            return h @ p["dir.head1.weight"].T + p["dir.head1.bias"]
         from treetamp.heuristics import features as F
 
         n = emb.shape[0]
@@ -116,25 +114,22 @@ class Models:
         emb = self.embed(images)
         s = np.asarray(scalars, dtype=np.float32).reshape(emb.shape[0], -1)
         r = np.asarray(reach, dtype=np.float32).reshape(emb.shape[0], 5, -1)
-        v1 = int(self.meta.get("features", 0)) == 1         # trained before the reach features
-        head = np.stack([head_inputs(im, sc, None if v1 else rc) for im, sc, rc in zip(images, s, r)])
+        head = np.stack([head_inputs(im, sc, rc) for im, sc, rc in zip(images, s, r)])
         return _sigmoid(self.direction_logits(emb, head)) * (s[:, 4:9] > 0.5), emb
 
     # ------------------------------------------------------------ base network
-    def base_logits(self, emb: np.ndarray, scalars: np.ndarray, direction: np.ndarray,
-                    feats: np.ndarray) -> np.ndarray:
-        """One row per candidate: emb (n, EMBED), scalars (n, 9), direction (n,) int, feats (n, 18)."""
+    def base_logits(self, direction: np.ndarray, feats: np.ndarray) -> np.ndarray:
+        """One row per candidate: direction (n,) int, feats (n, reach.N_CANDIDATE)."""
         p = self.p
-        onehot = np.eye(5, dtype=np.float32)[np.asarray(direction, dtype=int)]
         f = (np.asarray(feats, dtype=np.float32) - p["base_mean"]) / p["base_std"]
-        h = np.concatenate([emb, self._scal(scalars), onehot, f], axis=1)
+        top = (np.asarray(direction, dtype=int).reshape(-1, 1) == 0).astype(np.float32)
+        h = np.concatenate([f, top], axis=1)
         for i in range(2):
             h = np.maximum(h @ p[f"base.l{i}.weight"].T + p[f"base.l{i}.bias"], 0.0)
         return (h @ p["base.l2.weight"].T + p["base.l2.bias"])[:, 0]
 
-    def base_probs(self, emb, scalars, direction, feats) -> np.ndarray:
-        n = len(feats)
-        emb = np.broadcast_to(np.asarray(emb, np.float32).reshape(-1, EMBED), (n, EMBED))
-        scalars = np.broadcast_to(np.asarray(scalars, np.float32).reshape(-1, 9), (n, 9))
-        direction = np.broadcast_to(np.asarray(direction).reshape(-1), (n,))
-        return _sigmoid(self.base_logits(emb, scalars, direction, feats))
+    def base_probs(self, direction, feats) -> np.ndarray:
+        """Probability that sample-base-position and IK succeed, per candidate; `direction`
+        one int for all or one per row."""
+        direction = np.broadcast_to(np.asarray(direction).reshape(-1), (len(feats),))
+        return _sigmoid(self.base_logits(direction, feats))

@@ -23,7 +23,7 @@ import numpy as np
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import tcp_in_target, to_target_frame
 from treetamp.heuristics.nn import Models
-from treetamp.heuristics.reach import target_reach_features
+from treetamp.heuristics.reach import candidate_features, surroundings, target_reach_features
 from treetamp.world.types import DIRECTIONS
 
 DEFAULT_THRESHOLD = 0.2
@@ -47,6 +47,7 @@ class LearnedPolicy:
         self._renderer: F.SceneRenderer | None = None
         self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
+        self._env: dict[str, Any] = {}
 
     # ------------------------------------------------------------ the view of a target
     def view(self, obj: str):
@@ -146,10 +147,12 @@ class LearnedPolicy:
         poses = self.base_seeds_to_poses(obj, grasp, seeds)
         if poses is None:
             return np.zeros(len(seeds))
-        img, sc, _, emb = self.view(obj)
-        feats = F.base_features(img[1], sc, tcp_in_target(self.world, obj, grasp),
-                                to_target_frame(self.world, obj, poses))
-        return self.models.base_probs(emb, sc, DIRECTIONS.index(grasp.direction), feats)
+        env = self._env.get(obj)
+        if env is None:
+            env = self._env[obj] = surroundings(self.world.spec, obj)
+        feats = candidate_features(to_target_frame(self.world, obj, poses), tcp_in_target(self.world, obj, grasp),
+                                   self.world.spec.bottom(self.world.spec.box(obj)), grasp.direction, env)
+        return self.models.base_probs(DIRECTIONS.index(grasp.direction), feats)
 
     def rank_bases(self, obj: str, grasp, rng: np.random.Generator) -> list[np.ndarray]:
         seeds = rng.random((self.candidates, 3))

@@ -218,3 +218,71 @@ def target_reach_features(spec, obj: str) -> np.ndarray:
     """reach_features of box `obj` of a scene at its initial pose."""
     box = spec.box(obj)
     return reach_features(box.size, spec.bottom(box), surroundings(spec, obj))
+
+
+# ---------------------------------------------------------------- one candidate base at a time
+N_CANDIDATE = 13
+
+
+def candidate_features(bases: np.ndarray, tcp: np.ndarray, bottom: float, d: Direction,
+                       env: Surroundings) -> np.ndarray:
+    """(N, N_CANDIDATE) exact geometry of candidate bases (x, y, yaw in the target frame) for
+    the grasp whose tool point is `tcp` (target frame, z from the box's bottom).
+
+    Columns: 0 footprint free; 1 shoulder-to-tool horizontal distance; 2 height of the tool
+    over the shoulder; 3 3-D distance; 4 |angle| of the shoulder off the face normal (0 for
+    +z); 5, 6 cos and sin of the tool's bearing seen from the base's heading; 7 reach over a
+    table; 8 forearm corridor free of clutter above the tool; 9 free of clutter TALL above it;
+    10 tool height above the floor; 11 the box's bottom height; 12 the ring's outer radius.
+    All relative to the target and the direction: invariant under a turn of the scene."""
+    bases = np.asarray(bases, dtype=np.float64).reshape(-1, 3)
+    bx, by, yaw = bases[:, 0], bases[:, 1], bases[:, 2]
+    mx, my = R.MOUNT_XY
+    sx, sy = bx + np.cos(yaw) * mx - np.sin(yaw) * my, by + np.sin(yaw) * mx + np.cos(yaw) * my
+    sh = np.stack([sx, sy], axis=1)
+    vx, vy = sx - tcp[0], sy - tcp[1]
+    hd = np.hypot(vx, vy)
+    h = bottom + tcp[2]
+    dz = h - R.SHOULDER_Z
+    if d is Direction.PZ:
+        off = np.zeros(len(bases))
+    else:
+        n = d.normal
+        off = np.abs(np.arctan2(n[0] * vy - n[1] * vx, n[0] * vx + n[1] * vy))
+    bearing = np.arctan2(-vy, -vx) - yaw
+    line = tcp[:2] - sh
+    end = tcp[:2] - line * np.minimum(1.0, HAND_LENGTH / np.maximum(np.linalg.norm(line, axis=1), 1e-9))[:, None]
+    out = np.zeros((len(bases), N_CANDIDATE), dtype=np.float32)
+    out[:, 0] = ~overlaps(bases, env.floor)
+    out[:, 1], out[:, 2], out[:, 3], out[:, 4] = hd, dz, np.hypot(hd, dz), off
+    out[:, 5], out[:, 6] = np.cos(bearing), np.sin(bearing)
+    out[:, 7] = over_length(sh, tcp[:2], env.floor[:env.n_tables])
+    out[:, 8] = over_length(sh, end, env.clutter[env.clutter_top > h - 0.02], CORRIDOR) == 0
+    out[:, 9] = over_length(sh, end, env.clutter[env.clutter_top > h + TALL], CORRIDOR) == 0
+    out[:, 10], out[:, 11] = h, bottom
+    out[:, 12] = math.sqrt(max(REACH ** 2 - dz ** 2, 0.0))
+    return out
+
+
+def candidates_of_samples(base_features: np.ndarray, base_direction: np.ndarray, base_target: np.ndarray,
+                          spec, targets) -> np.ndarray:
+    """candidate_features of labelled base samples (labels.py rows: the stored base pose and
+    tool point in the target frame, features.base_features columns 0-3 and 14-16)."""
+    out = np.zeros((len(base_features), N_CANDIDATE), dtype=np.float32)
+    envs: dict[int, tuple[Surroundings, float]] = {}
+    for t in np.unique(base_target):
+        obj = str(targets[t])
+        envs[int(t)] = (surroundings(spec, obj), spec.bottom(spec.box(obj)))
+    for (t, di), rows in _groups(base_target, base_direction).items():
+        env, bottom = envs[t]
+        bf = base_features[rows]
+        bases = np.stack([bf[:, 0], bf[:, 1], np.arctan2(bf[:, 3], bf[:, 2])], axis=1)
+        out[rows] = candidate_features(bases, bf[0, 14:17].astype(np.float64), bottom, DIRECTIONS[di], env)
+    return out
+
+
+def _groups(a: np.ndarray, b: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
+    keys: dict[tuple[int, int], list[int]] = {}
+    for i, k in enumerate(zip(a.tolist(), b.tolist())):
+        keys.setdefault((int(k[0]), int(k[1])), []).append(i)
+    return {k: np.array(v) for k, v in keys.items()}

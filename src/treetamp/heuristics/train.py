@@ -15,6 +15,10 @@ import numpy as np
 from treetamp.heuristics import features as F
 from treetamp.heuristics.metrics import binary_metrics
 from treetamp.heuristics.nn import EMBED, HEAD_HIDDEN
+from treetamp.heuristics.reach import N_CANDIDATE
+
+
+EMBED_DROPOUT = 0.3
 
 
 def _torch():
@@ -53,12 +57,14 @@ def build_models():
             self.head0 = nn.Linear(EMBED + F.N_SCALARS + F.N_PER_DIRECTION + 5, HEAD_HIDDEN[0])
             self.head1 = nn.Linear(HEAD_HIDDEN[0], HEAD_HIDDEN[1])
             self.head2 = nn.Linear(HEAD_HIDDEN[1], 1)
+            self.drop = nn.Dropout(EMBED_DROPOUT)   # the image trunk overfits without it
 
         def forward(self, img, scal, return_embedding: bool = False):
             e = self.trunk(img)
             n = e.shape[0]
+            e_in = self.drop(e)
             per = F.per_direction_split(scal, torch.cat, lambda x, shape: x.reshape(shape))
-            x = torch.cat([e[:, None].expand(n, 5, EMBED), scal[:, None, :F.N_SCALARS].expand(n, 5, F.N_SCALARS),
+            x = torch.cat([e_in[:, None].expand(n, 5, EMBED), scal[:, None, :F.N_SCALARS].expand(n, 5, F.N_SCALARS),
                            per, torch.eye(5)[None].expand(n, 5, 5)], 2)
             out = self.head2(torch.relu(self.head1(torch.relu(self.head0(x)))))[..., 0]
             return (out, e) if return_embedding else out
@@ -66,7 +72,7 @@ def build_models():
     class BaseNet(nn.Module):
         def __init__(self) -> None:
             super().__init__()
-            self.l0 = nn.Linear(EMBED + F.N_SCALARS + 5 + F.N_BASE_FEATURES, 128)
+            self.l0 = nn.Linear(N_CANDIDATE + 1, 128)
             self.l1 = nn.Linear(128, 64)
             self.l2 = nn.Linear(64, 1)
 
@@ -86,19 +92,12 @@ def augment_targets(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
             np.concatenate([F.rotate_labels(data["direction"], k) for k in range(4)]))
 
 
-def base_rows(data, emb4: np.ndarray, scal4: np.ndarray, ks=range(4)) -> tuple[np.ndarray, np.ndarray]:
-    """Inputs of the base MLP (before normalisation of the candidate features) and labels."""
-    T = len(data["scalars"])
-    xs, ys = [], []
-    for k in ks:
-        perm = F.rotate_direction_index(k)
-        t = data["base_target"] + k * T
-        d = perm[data["base_direction"].astype(int)]
-        xs.append((emb4[t], scal4[t], np.eye(5, dtype=np.float32)[d],
-                   F.rotate_base_features(data["base_features"], k)))
-        ys.append(data["base_label"].astype(np.float32))
-    parts = [np.concatenate([x[i] for x in xs]) for i in range(4)]
-    return parts, np.concatenate(ys)
+def base_rows(data) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs of the base MLP (candidate features, then 1 for a top grasp; before
+    normalisation) and labels. The features are relative to the target and the direction,
+    so the quarter turns add nothing here."""
+    top = (data["base_direction"].astype(int) == 0).astype(np.float32)[:, None]
+    return np.concatenate([data["base_candidate"], top], axis=1), data["base_label"].astype(np.float32)
 
 
 def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
@@ -154,28 +153,29 @@ def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int 
             emb.append(e.numpy())
     emb4 = np.concatenate(emb)
     t_dir = time.perf_counter() - t0
-    # ---- base network on the frozen embedding
-    (e, sc, oh, bf), yb = base_rows(data, emb4, scal4)
-    b_mean, b_std = bf.mean(0), bf.std(0) + 1e-3
-    xb = np.concatenate([e, (sc - s_mean[:9]) / s_std[:9], oh, (bf - b_mean) / b_std], axis=1).astype(np.float32)
+    # ---- base network on the candidates' exact geometry
+    xb, yb = base_rows(data)
+    b_mean, b_std = xb[:, :-1].mean(0), xb[:, :-1].std(0) + 1e-3
+    xb[:, :-1] = (xb[:, :-1] - b_mean) / b_std
+    xb = xb.astype(np.float32)
     bnet = BaseNet()
     XB, YB = torch.from_numpy(xb), torch.from_numpy(yb)
     pos = float(yb.mean())
-    log(f"base network: {len(yb) // 4} samples x 4 turns, {100 * pos:.1f} % feasible")
+    log(f"base network: {len(yb)} samples, {100 * pos:.1f} % feasible")
     lossb = torch.nn.BCEWithLogitsLoss()
     _fit(torch, bnet, lambda idx: lossb(bnet(XB[idx]), YB[idx]), len(XB), 512, epochs_base,
          2e-3, rng, log, t0)
     bnet.eval()
     elapsed = time.perf_counter() - t0
     with torch.no_grad():
-        pb = torch.sigmoid(bnet(XB[: len(XB) // 4])).numpy()
+        pb = torch.sigmoid(bnet(XB)).numpy()
     pd = 1 / (1 + np.exp(-np.concatenate(logits)[:T])) * (data["scalars"][:, 4:9] > 0.5)
     train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
-                     "base_position": binary_metrics(yb[: len(yb) // 4], pb)}
+                     "base_position": binary_metrics(yb, pb)}
     meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION, "head": "shared",
             "train_data": str(data_dir), "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
             "train_scenes": int(len(data["scenes"])), "train_targets": int(T),
-            "train_direction_labels": int(data["direction"].size), "train_base_labels": int(len(yb) // 4),
+            "train_direction_labels": int(data["direction"].size), "train_base_labels": int(len(yb)),
             "train_seconds": round(elapsed, 1), "direction_seconds": round(t_dir, 1),
             "epochs": {"direction": epochs_dir, "base": epochs_base}, "torch": torch.__version__,
             "torch_seed": seed, "train_metrics": train_metrics}
