@@ -21,7 +21,7 @@ class FakeModels:
     def __init__(self, probs):
         self.probs = np.asarray(probs, dtype=np.float64)
 
-    def direction_probs(self, images, scalars, reach):
+    def direction_probs(self, images, scalars, reach, hand_fits=None):
         return self.probs[None], np.zeros((1, 64), np.float32)
 
     def base_probs(self, direction, feats):

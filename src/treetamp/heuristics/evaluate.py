@@ -4,6 +4,9 @@ SCENES is a family name (scenes from generate_scenes(FAMILY, --count, --seed)), 
 scenario files, one scenario file, or a dataset folder written by `treetamp datagen`
 (already labelled: read, not re-labelled). Base metrics use the uniform base samples only
 (the sweep that certifies a 0 direction label is left out: it is not what a policy samples).
+"grasp_direction" counts every (target, direction), as the issue's aim is stated;
+"grasp_direction_predicted" only those the network decides (not ruled out by the box's shape
+or the hand probe).
 """
 from __future__ import annotations
 
@@ -15,12 +18,20 @@ from treetamp.heuristics.metrics import binary_metrics
 from treetamp.heuristics.nn import Models
 
 
+def hand_fits(reason: np.ndarray) -> np.ndarray:
+    """(T, 5) whether sample-grasp found a grasp (the hand probe is part of every label: a
+    label's reason is "geometry" or "grasp" exactly when it did not)."""
+    from treetamp.heuristics.labels import REASONS
+
+    return ~np.isin(reason, [REASONS.index("geometry"), REASONS.index("grasp")])
+
+
 def predict(models: Models, data) -> tuple[np.ndarray, np.ndarray]:
     """(direction probabilities (T, 5), base probabilities (B,)) for labelled arrays."""
     pd, emb = [], []
     for i in range(0, len(data["scalars"]), 256):
         p, e = models.direction_probs(data["images"][i:i + 256].astype(np.float32), data["scalars"][i:i + 256],
-                                      data["reach"][i:i + 256])
+                                      data["reach"][i:i + 256], hand_fits(data["reason"][i:i + 256]))
         pd.append(p)
         emb.append(e)
     pd = np.concatenate(pd) if pd else np.zeros((0, 5))
@@ -35,6 +46,10 @@ def score(models: Models, data) -> dict:
     uni = ~data["base_sweep"].astype(bool)
     out = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
            "base_position": binary_metrics(data["base_label"][uni], pb[uni])}
+    # The same, over the directions the network actually decides: those neither the box's
+    # shape nor the hand probe rules out (the others are exact zeros, right by construction).
+    open_ = hand_fits(data["reason"]) & (data["scalars"][:, 4:9] > 0.5)
+    out["grasp_direction_predicted"] = binary_metrics(data["direction"][open_], pd[open_])
     fams = data.get("target_family")
     if fams is not None and len(fams):
         per = {}

@@ -103,11 +103,12 @@ class Models:
             x = np.maximum(x @ p[f"dir.head{i}.weight"].T + p[f"dir.head{i}.bias"], 0.0)
         return (x @ p["dir.head2.weight"].T + p["dir.head2.bias"])[..., 0]
 
-    def direction_probs(self, images: np.ndarray, scalars: np.ndarray, reach: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray]:
+    def direction_probs(self, images: np.ndarray, scalars: np.ndarray, reach: np.ndarray,
+                        hand_fits: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(probabilities (N, 5), embeddings (N, EMBED)); reach (N, 5, N_REACH) from reach.py.
-        Directions the box's shape rules out (scalars[:, 4:9] == 0, the exact check of
-        sample-grasp-direction) get probability 0."""
+        Directions the deterministic checks rule out get probability 0: the box's shape
+        (scalars[:, 4:9] == 0, sample-grasp-direction) and, when given, the hand probe of
+        sample-grasp (hand_fits (N, 5) == 0). The network predicts the rest: base and IK."""
         from treetamp.heuristics.features import head_inputs
 
         images = np.asarray(images, dtype=np.float32).reshape(-1, 2, images.shape[-2], images.shape[-1])
@@ -115,7 +116,10 @@ class Models:
         s = np.asarray(scalars, dtype=np.float32).reshape(emb.shape[0], -1)
         r = np.asarray(reach, dtype=np.float32).reshape(emb.shape[0], 5, -1)
         head = np.stack([head_inputs(im, sc, rc) for im, sc, rc in zip(images, s, r)])
-        return _sigmoid(self.direction_logits(emb, head)) * (s[:, 4:9] > 0.5), emb
+        mask = s[:, 4:9] > 0.5
+        if hand_fits is not None:
+            mask = mask & (np.asarray(hand_fits).reshape(mask.shape) > 0.5)
+        return _sigmoid(self.direction_logits(emb, head)) * mask, emb
 
     # ------------------------------------------------------------ base network
     def base_logits(self, direction: np.ndarray, feats: np.ndarray) -> np.ndarray:

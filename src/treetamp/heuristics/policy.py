@@ -24,7 +24,7 @@ from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import tcp_in_target, to_target_frame
 from treetamp.heuristics.nn import Models
 from treetamp.heuristics.reach import candidate_features, surroundings, target_reach_features
-from treetamp.world.types import DIRECTIONS
+from treetamp.world.types import DIRECTIONS, StreamFailure
 
 DEFAULT_THRESHOLD = 0.2
 DEFAULT_CANDIDATES = 128
@@ -61,7 +61,10 @@ class LearnedPolicy:
             img = self._renderer.height_maps(obj)
             sc = F.target_scalars(size, bottom)
             reach = target_reach_features(self.world.spec, obj)
-            probs, emb = self.models.direction_probs(img[None], sc[None], reach[None])
+            # The hand probe (sample-grasp) is deterministic and cheap, and the search runs it
+            # next anyway: directions it rules out are certain failures, not predictions.
+            hand = np.array([[not isinstance(self.streams.grasp(obj, d), StreamFailure) for d in DIRECTIONS]])
+            probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], hand)
             v = self._views[obj] = (img, sc, probs[0], emb[0])
         return v
 

@@ -140,10 +140,15 @@ def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int 
     X = torch.from_numpy(imgs4)
     S = torch.from_numpy(((head4 - s_mean) / s_std).astype(np.float32))
     Y = torch.from_numpy(lab4.astype(np.float32))
+    from treetamp.heuristics.evaluate import hand_fits
+
+    # Only what the network is asked: shape-feasible directions whose hand probe succeeded.
+    fits = hand_fits(data["reason"]) & (data["scalars"][:, 4:9] > 0.5)
+    W = torch.from_numpy(np.concatenate([F.rotate_labels(fits, k) for k in range(4)]).astype(np.float32))
     log(f"direction network: {T} targets x 4 turns = {len(X)} images, {int(lab4.sum())} feasible of {lab4.size}")
-    lossf = torch.nn.BCEWithLogitsLoss()
-    _fit(torch, dnet, lambda idx: lossf(dnet(X[idx], S[idx]), Y[idx]), len(X), 128, epochs_dir,
-         3e-3, rng, log, t0)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits
+    _fit(torch, dnet, lambda idx: bce(dnet(X[idx], S[idx]), Y[idx], weight=W[idx], reduction="sum") / W[idx].sum().clamp(min=1),
+         len(X), 128, epochs_dir, 3e-3, rng, log, t0)
     dnet.eval()
     with torch.no_grad():
         logits, emb = [], []
@@ -169,7 +174,7 @@ def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int 
     elapsed = time.perf_counter() - t0
     with torch.no_grad():
         pb = torch.sigmoid(bnet(XB)).numpy()
-    pd = 1 / (1 + np.exp(-np.concatenate(logits)[:T])) * (data["scalars"][:, 4:9] > 0.5)
+    pd = 1 / (1 + np.exp(-np.concatenate(logits)[:T])) * fits
     train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
                      "base_position": binary_metrics(yb, pb)}
     meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION, "head": "shared",
