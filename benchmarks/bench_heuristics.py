@@ -16,54 +16,6 @@ import statistics
 import time
 
 
-def _patch_learned() -> None:
-    """Until planner.make_policy builds LearnedPolicy itself: give solve() one that finds the
-    World and PickStreams that solve() creates (a PickStreams subclass registers itself)."""
-    import inspect
-
-    import treetamp.planner as planner
-    import treetamp.streams.pick as pick
-    from treetamp.errors import InputError
-
-    if len(inspect.signature(planner.make_policy).parameters) >= 3:
-        return                                     # make_policy(name, world, streams) builds LearnedPolicy
-    try:
-        planner.make_policy("learned")
-        return                                     # wired: nothing to patch
-    except InputError:
-        pass
-    from treetamp.heuristics.policy import LearnedPolicy
-
-    current: dict = {}
-
-    class RegisteringStreams(pick.PickStreams):
-        def __init__(self, world) -> None:
-            super().__init__(world)
-            current["streams"] = self
-
-    class LazyLearned:
-        name = "learned"
-
-        def __init__(self) -> None:
-            self._p = None
-
-        def _policy(self):
-            s = current["streams"]
-            if self._p is None or self._p.streams is not s:
-                self._p = LearnedPolicy(s.world, s)
-            return self._p
-
-        def propose(self, *a):
-            return self._policy().propose(*a)
-
-        def fallback(self, *a):
-            return self._policy().fallback(*a)
-
-    pick.PickStreams = RegisteringStreams
-    original = planner.make_policy
-    planner.make_policy = lambda name, *a, **k: LazyLearned() if name == "learned" else original(name, *a, **k)
-
-
 def timing() -> None:
     import numpy as np
 
@@ -89,7 +41,8 @@ def timing() -> None:
             pol = LearnedPolicy(w, s)
             t0 = time.perf_counter()
             pol.view("box0")
-            print(f"{fam}: first direction decision (render + CNN) {1000 * (time.perf_counter() - t0):.2f} ms")
+            print(f"{fam}: first direction decision (render, reach features, hand probes, CNN) "
+                  f"{1000 * (time.perf_counter() - t0):.2f} ms")
             dec = Decision("discrete", tuple(DIRECTIONS))
             step = _step("sample-grasp-direction", ("box0",), ("#d0",))
             rng = np.random.default_rng(0)
@@ -115,14 +68,7 @@ def timing() -> None:
 def _step(stream, inputs, outputs):
     from treetamp.skeleton.types import StreamStep
 
-    try:
-        return StreamStep(stream, tuple(inputs), tuple(outputs))
-    except TypeError:
-        class S:
-            pass
-        st = S()
-        st.stream, st.inputs, st.outputs, st.name = stream, tuple(inputs), tuple(outputs), stream
-        return st
+    return StreamStep(stream, tuple(inputs), tuple(outputs))
 
 
 def main() -> None:
@@ -137,7 +83,6 @@ def main() -> None:
     if args.timing:
         timing()
         return
-    _patch_learned()
     from treetamp.planner import solve
     from treetamp.world.generate import generate_scenes
 

@@ -18,7 +18,7 @@ from treetamp.heuristics.nn import EMBED, HEAD_HIDDEN
 from treetamp.heuristics.reach import N_CANDIDATE
 
 
-EMBED_DROPOUT = 0.3
+EMBED_DROPOUT = 0.5
 
 
 def _torch():
@@ -104,7 +104,7 @@ def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
          rng: np.random.Generator, log, t0: float) -> None:
     """Adam with a cosine schedule over minibatches drawn from `rng`; `loss_of(idx)` is the
     batch loss. One loop for both networks."""
-    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-5)
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
     for ep in range(epochs):
         net.train()
@@ -121,7 +121,7 @@ def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
         log(f"  epoch {ep + 1}/{epochs} loss {tot / n:.4f} ({time.perf_counter() - t0:.0f} s)")
 
 
-def train(data_dir, out, epochs_dir: int = 24, epochs_base: int = 12, seed: int = 0, threads: int = 2,
+def train(data_dir, out, epochs_dir: int = 30, epochs_base: int = 10, seed: int = 0, threads: int = 2,
           log=print) -> dict:
     torch = _torch()
     from treetamp.heuristics.datagen import load_dataset
