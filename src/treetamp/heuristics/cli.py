@@ -26,14 +26,19 @@ def _positive(text: str) -> int:
 def add_datagen_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("datagen", help="generate scenes and label them with the real streams")
     p.add_argument("--families", nargs="+", default=["open", "blocked", "unreachable", "cluttered"])
-    p.add_argument("--scenes", type=_positive, required=True, help="scenes per family")
-    p.add_argument("--seed", type=int, required=True, help="scene seed: generate_scenes(family, N, seed)")
+    p.add_argument("--scenes", type=_positive, help="scenes per family (required unless --recheck-zeros)")
+    p.add_argument("--seed", type=int, help="scene seed: generate_scenes(family, N, seed) (required unless "
+                   "--recheck-zeros)")
     p.add_argument("--label-seed", type=int, default=0, help="seed of the labelling streams' generators")
     p.add_argument("--workers", type=_positive, default=2)
     p.add_argument("--dense-bases", type=_positive, default=None,
                    help="bases of the dense sweep before a 0 direction label (default: all 384)")
     p.add_argument("--dense-ik-tries", type=_positive, default=2, help="IK calls per dense-sweep base")
     p.add_argument("--out", required=True, help="dataset folder (a re-run resumes it)")
+    p.add_argument("--recheck-zeros", metavar="MODELS", default=None,
+                   help="instead of labelling: give the 0 labels of the dataset in --out that the models in "
+                        "MODELS score above --recheck-threshold the full dense sweep, in place")
+    p.add_argument("--recheck-threshold", type=float, default=0.3)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_datagen)
     return p
@@ -49,6 +54,17 @@ def _datagen(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder", str(out))
+    if args.recheck_zeros is not None:
+        from treetamp.heuristics.datagen import recheck_zeros
+
+        if not (out / "shards").is_dir():
+            raise InputError(f"no dataset (shards/) in {out} to recheck", str(out))
+        r = recheck_zeros(out, args.recheck_zeros, args.recheck_threshold, workers=args.workers, quiet=args.quiet)
+        print(f"rechecked {r['zeros_checked']} zero labels in {r['scenes']} scenes of {out}: "
+              f"{r['flipped_to_1']} were feasible ({r['elapsed_s']} s)")
+        return 0
+    if args.scenes is None or args.seed is None:
+        raise InputError("datagen needs --scenes and --seed (or --recheck-zeros MODELS)", "<command line>")
     m = datagen(args.families, args.scenes, args.seed, out, workers=args.workers, label_seed=args.label_seed,
                 quiet=args.quiet, dense_bases=args.dense_bases,
                 dense_ik_tries=args.dense_ik_tries)

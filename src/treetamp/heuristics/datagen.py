@@ -183,7 +183,8 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     """Upgrade one version-1 shard to the version-2 direction labels: run the dense sweep
     (labels.dense_feasible) on its 0 labels whose reason is "base" or "ik". What label_scene
     computes for version 2, without re-rendering or re-sampling what version 1 already did."""
-    src, dst, n_dense, ik_tries = args
+    src, dst, n_dense, ik_tries = args[:4]
+    only = args[4] if len(args) > 4 else None     # (target, direction) pairs to check, or all
     from treetamp.streams.pick import PickStreams
     from treetamp.world.generate import generate_scenes
     from treetamp.world.sim import World
@@ -198,7 +199,8 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     assert spec.name == str(arrays["scene"]), (spec.name, arrays["scene"])
     direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
     todo = [(t, d) for t in range(direction.shape[0]) for d in range(5)
-            if direction[t, d] == 0 and L.REASONS[reason[t, d]] in ("base", "ik")]
+            if direction[t, d] == 0 and L.REASONS[reason[t, d]] in ("base", "ik")
+            and (only is None or (t, d) in only)]
     flipped = 0
     if todo:
         world = World(spec)
@@ -216,8 +218,11 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
                     reason[t, d] = L.REASONS.index(why)
         finally:
             world.close()
-    arrays.update(direction=direction, reason=reason, label_version=np.array(L.LABEL_VERSION),
-                  dense_bases=np.array(n_dense), dense_ik_tries=np.array(ik_tries))
+    arrays.update(direction=direction, reason=reason, label_version=np.array(L.LABEL_VERSION))
+    if only is None:
+        arrays.update(dense_bases=np.array(n_dense), dense_ik_tries=np.array(ik_tries))
+    else:
+        arrays["rechecked"] = np.array(sorted(only), dtype=np.int16).reshape(-1, 2)
     path = Path(dst)
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, **arrays)
@@ -257,3 +262,52 @@ def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | 
     m["shards"] = len(list((dst / "shards").glob("*.npz")))
     (dst / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
     return m
+
+
+def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 2, quiet: bool = False) -> dict:
+    """Spend more labelling where a 0 label is doubtful: every 0 label (reason base or IK) that
+    the given models score above `threshold` gets the full dense sweep (all of DENSE_SWEEP,
+    DENSE_IK_TRIES calls per base), in place. The cheap training sweep misses ~2 % of the
+    feasible directions (held-out scenes, full vs 192 x 1 sweep: 6 of 290 labels); those are
+    the zeros a model doubts. Recorded in each shard ("rechecked") and in the manifest."""
+    from treetamp.heuristics.evaluate import predict
+    from treetamp.heuristics.nn import Models
+
+    path = Path(path)
+    models = Models.load(models_dir)
+    files = [f for f in sorted((path / "shards").glob("*.npz")) if not f.name.endswith(".tmp.npz")]
+    add_reach(files)
+    jobs = []
+    n_checked = 0
+    for f in files:
+        with np.load(f) as z:
+            if "rechecked" in z.files:
+                continue
+            data = {k: z[k] for k in ("images", "scalars", "reach", "reason", "base_target", "base_direction",
+                                      "base_candidate")}
+            direction, reason = z["direction"], z["reason"]
+        pd, _ = predict(models, data)
+        only = {(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & (pd > threshold)
+                                                            & np.isin(reason, [3, 4])))}
+        jobs.append((str(f), str(f), len(L.DENSE_SWEEP), L.DENSE_IK_TRIES, only))
+        n_checked += len(only)
+    bar = ProgressLine(len(jobs), label="rechecking zeros", enabled=not quiet)
+    t0 = time.perf_counter()
+    flipped = 0
+    pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
+    try:
+        for name, nt, nf, _dt in (pool.imap_unordered(_relabel_job, jobs) if pool else map(_relabel_job, jobs)):
+            flipped += nf
+            bar.advance(1, f"{name} {nf}/{nt} flipped")
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+        bar.close()
+    m = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
+    m.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
+                                         "zeros_checked": n_checked, "flipped_to_1": flipped,
+                                         "dense_sweep_bases": len(L.DENSE_SWEEP), "dense_ik_tries": L.DENSE_IK_TRIES,
+                                         "elapsed_s": round(time.perf_counter() - t0, 1)})
+    (path / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
+    return m["rechecks"][-1]

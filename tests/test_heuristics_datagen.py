@@ -1,0 +1,55 @@
+"""The dataset folder: labelling writes complete shards, resumes, upgrades old shards, rechecks zeros."""
+import json
+
+import numpy as np
+import pytest
+
+from treetamp.errors import InputError
+from treetamp.heuristics import datagen as D
+from treetamp.heuristics import reach as RC
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data")
+    m = D.datagen(["open"], 1, 5, out, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
+    assert m["scenes_labelled_this_run"] == 1 and m["shards"] == 1
+    return out
+
+
+def test_shards_and_resume(dataset):
+    shard = dataset / "shards" / "open-5-000.npz"
+    with np.load(shard) as z:
+        assert z["reach"].shape == (len(z["targets"]), 5, RC.N_REACH)
+        assert z["base_candidate"].shape == (len(z["base_label"]), RC.N_CANDIDATE)
+    again = D.datagen(["open"], 1, 5, dataset, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
+    assert again["scenes_labelled_this_run"] == 0
+    runs = json.loads((dataset / "manifest.json").read_text())["runs"]
+    assert [r["labelled"] for r in runs] == [1, 0]
+    data = D.load_dataset(dataset)
+    assert data["images"].shape[1:] == (2, 48, 48) and len(data["direction"]) == len(data["reach"])
+
+
+def test_old_shards_get_the_geometry_features(dataset, tmp_path):
+    src = dataset / "shards" / "open-5-000.npz"
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    (tmp_path / "shards").mkdir()
+    old = {k: v for k, v in arrays.items() if k not in ("reach", "base_candidate")}
+    np.savez_compressed(tmp_path / "shards" / src.name, **old)
+    data = D.load_dataset(tmp_path)
+    assert np.allclose(data["reach"], arrays["reach"]) and np.allclose(data["base_candidate"], arrays["base_candidate"])
+    # a shard whose scene the generator no longer makes is refused, not silently mislabelled
+    old["scene_index"] = np.array(3)
+    np.savez_compressed(tmp_path / "shards" / "open-5-003.npz", **old)
+    with pytest.raises(InputError, match="no longer"):
+        D.load_dataset(tmp_path)
+
+
+def test_recheck_zeros_runs_once(dataset):
+    r = D.recheck_zeros(dataset, None, threshold=0.0, workers=1, quiet=True)
+    with np.load(dataset / "shards" / "open-5-000.npz") as z:
+        assert "rechecked" in z.files
+        zeros = int(((z["direction"] == 0) & np.isin(z["reason"], [3, 4])).sum())
+    assert r["scenes"] == 1 and r["zeros_checked"] >= zeros
+    assert D.recheck_zeros(dataset, None, workers=1, quiet=True)["scenes"] == 0
