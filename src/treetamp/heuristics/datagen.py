@@ -230,18 +230,10 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     return str(arrays["scene"]), len(todo), flipped, time.perf_counter() - t0
 
 
-def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | None = None,
-            ik_tries: int = L.DENSE_IK_TRIES) -> dict:
-    """Copy dataset folder src to dst with its direction labels upgraded to LABEL_VERSION 2
-    (resumes: finished shards in dst are kept). dense_bases: the first so many seeds of
-    labels.DENSE_SWEEP (default all)."""
-    n_dense = len(L.DENSE_SWEEP) if dense_bases is None else int(dense_bases)
-    src, dst = Path(src), Path(dst)
-    (dst / "shards").mkdir(parents=True, exist_ok=True)
-    jobs = [(str(f), str(dst / "shards" / f.name), n_dense, ik_tries) for f in sorted((src / "shards").glob("*.npz"))
-            if not f.name.endswith(".tmp.npz") and not (dst / "shards" / f.name).exists()]
-    bar = ProgressLine(len(jobs), label="relabelling scenes", enabled=not quiet)
-    t0 = time.perf_counter()
+def _run_relabel_jobs(jobs, workers: int, label: str, quiet: bool) -> tuple[int, int]:
+    """Run _relabel_job over jobs (spawned workers when workers > 1) with a progress line;
+    returns (zeros checked, zeros found feasible)."""
+    bar = ProgressLine(len(jobs), label=label, enabled=not quiet)
     n_todo = n_flip = 0
     pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
     try:
@@ -253,6 +245,21 @@ def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | 
             pool.terminate()
             pool.join()
         bar.close()
+    return n_todo, n_flip
+
+
+def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | None = None,
+            ik_tries: int = L.DENSE_IK_TRIES) -> dict:
+    """Copy dataset folder src to dst with its direction labels upgraded to LABEL_VERSION 2
+    (resumes: finished shards in dst are kept). dense_bases: the first so many seeds of
+    labels.DENSE_SWEEP (default all)."""
+    n_dense = len(L.DENSE_SWEEP) if dense_bases is None else int(dense_bases)
+    src, dst = Path(src), Path(dst)
+    (dst / "shards").mkdir(parents=True, exist_ok=True)
+    jobs = [(str(f), str(dst / "shards" / f.name), n_dense, ik_tries) for f in sorted((src / "shards").glob("*.npz"))
+            if not f.name.endswith(".tmp.npz") and not (dst / "shards" / f.name).exists()]
+    t0 = time.perf_counter()
+    n_todo, n_flip = _run_relabel_jobs(jobs, workers, "relabelling scenes", quiet)
     m = json.loads((src / "manifest.json").read_text()) if (src / "manifest.json").exists() else {}
     m.setdefault("relabels", []).append({"from": str(src), "label_version": L.LABEL_VERSION,
                                          "dense_sweep_bases": n_dense, "dense_ik_tries": ik_tries,
@@ -291,19 +298,8 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
                                                             & np.isin(reason, [3, 4])))}
         jobs.append((str(f), str(f), len(L.DENSE_SWEEP), L.DENSE_IK_TRIES, only))
         n_checked += len(only)
-    bar = ProgressLine(len(jobs), label="rechecking zeros", enabled=not quiet)
     t0 = time.perf_counter()
-    flipped = 0
-    pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
-    try:
-        for name, nt, nf, _dt in (pool.imap_unordered(_relabel_job, jobs) if pool else map(_relabel_job, jobs)):
-            flipped += nf
-            bar.advance(1, f"{name} {nf}/{nt} flipped")
-    finally:
-        if pool is not None:
-            pool.terminate()
-            pool.join()
-        bar.close()
+    _, flipped = _run_relabel_jobs(jobs, workers, "rechecking zeros", quiet)
     m = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
     m.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
                                          "zeros_checked": n_checked, "flipped_to_1": flipped,
