@@ -150,13 +150,8 @@ def train(data_dir, out, epochs_dir: int = 30, epochs_base: int = 10, seed: int 
     _fit(torch, dnet, lambda idx: bce(dnet(X[idx], S[idx]), Y[idx], weight=W[idx], reduction="sum") / W[idx].sum().clamp(min=1),
          len(X), 128, epochs_dir, 3e-3, rng, log, t0)
     dnet.eval()
-    with torch.no_grad():
-        logits, emb = [], []
-        for i in range(0, len(X), 512):
-            lo, e = dnet(X[i:i + 512], S[i:i + 512], return_embedding=True)
-            logits.append(lo.numpy())
-            emb.append(e.numpy())
-    emb4 = np.concatenate(emb)
+    with torch.no_grad():                 # training-set metrics: the unturned views (first T)
+        logits = [dnet(X[i:min(i + 512, T)], S[i:min(i + 512, T)]).numpy() for i in range(0, T, 512)]
     t_dir = time.perf_counter() - t0
     # ---- base network on the candidates' exact geometry
     xb, yb = base_rows(data)
@@ -174,7 +169,7 @@ def train(data_dir, out, epochs_dir: int = 30, epochs_base: int = 10, seed: int 
     elapsed = time.perf_counter() - t0
     with torch.no_grad():
         pb = torch.sigmoid(bnet(XB)).numpy()
-    pd = 1 / (1 + np.exp(-np.concatenate(logits)[:T])) * fits
+    pd = 1 / (1 + np.exp(-np.concatenate(logits))) * fits
     train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
                      "base_position": binary_metrics(yb, pb)}
     meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION, "head": "shared",
