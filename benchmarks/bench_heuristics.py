@@ -41,8 +41,8 @@ def timing() -> None:
             pol = LearnedPolicy(w, s)
             t0 = time.perf_counter()
             pol.view("box0")
-            print(f"{fam}: first direction decision (render, reach features, hand probes, CNN) "
-                  f"{1000 * (time.perf_counter() - t0):.2f} ms")
+            print(f"{fam}: first direction decision (render, reach and approach features, ring grid and "
+                  f"its base-network summary, hand probes, CNN) {1000 * (time.perf_counter() - t0):.2f} ms")
             dec = Decision("discrete", tuple(DIRECTIONS))
             step = _step("sample-grasp-direction", ("box0",), ("#d0",))
             rng = np.random.default_rng(0)

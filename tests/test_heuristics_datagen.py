@@ -7,6 +7,7 @@ import pytest
 from treetamp.errors import InputError
 from treetamp.heuristics import datagen as D
 from treetamp.heuristics import reach as RC
+from treetamp.heuristics.recheck import recheck_zeros
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +27,9 @@ def test_shards_and_resume(dataset):
     assert again["scenes_labelled_this_run"] == 0
     runs = json.loads((dataset / "manifest.json").read_text())["runs"]
     assert [r["labelled"] for r in runs] == [1, 0]
-    data = D.load_dataset(dataset)
+    data = D.load_dataset(dataset, grids=True)
     assert data["images"].shape[1:] == (2, 48, 48) and len(data["direction"]) == len(data["reach"])
+    assert data["grid"].shape == (len(data["reach"]), 5, RC.N_GRID, RC.N_CANDIDATE)
 
 
 def test_old_shards_get_the_geometry_features(dataset, tmp_path):
@@ -35,10 +37,14 @@ def test_old_shards_get_the_geometry_features(dataset, tmp_path):
     with np.load(src) as z:
         arrays = {k: z[k] for k in z.files}
     (tmp_path / "shards").mkdir()
-    old = {k: v for k, v in arrays.items() if k not in ("reach", "base_candidate")}
+    old = {k: v for k, v in arrays.items() if k not in ("reach", "base_candidate", "feature_version")}
     np.savez_compressed(tmp_path / "shards" / src.name, **old)
     data = D.load_dataset(tmp_path)
     assert np.allclose(data["reach"], arrays["reach"]) and np.allclose(data["base_candidate"], arrays["base_candidate"])
+    # features of an older version (same shapes or not) are recomputed too
+    np.savez_compressed(tmp_path / "shards" / src.name, **dict(arrays, feature_version=np.array(2),
+                                                                reach=np.zeros_like(arrays["reach"])))
+    assert np.allclose(D.load_dataset(tmp_path)["reach"], arrays["reach"])
     # a shard whose scene the generator no longer makes is refused, not silently mislabelled
     old["scene_index"] = np.array(3)
     np.savez_compressed(tmp_path / "shards" / "open-5-003.npz", **old)
@@ -47,9 +53,11 @@ def test_old_shards_get_the_geometry_features(dataset, tmp_path):
 
 
 def test_recheck_zeros_runs_once(dataset):
-    r = D.recheck_zeros(dataset, None, threshold=0.0, workers=1, quiet=True)
     with np.load(dataset / "shards" / "open-5-000.npz") as z:
-        assert "rechecked" in z.files
         zeros = int(((z["direction"] == 0) & np.isin(z["reason"], [3, 4])).sum())
-    assert r["scenes"] == 1 and r["zeros_checked"] >= zeros
-    assert D.recheck_zeros(dataset, None, workers=1, quiet=True)["scenes"] == 0
+    r = recheck_zeros(dataset, None, threshold=0.0, workers=1, quiet=True, proposals=3)
+    with np.load(dataset / "shards" / "open-5-000.npz") as z:
+        assert "rechecked" in z.files and "proposals_checked" in z.files
+        still = int(((z["direction"] == 0) & np.isin(z["reason"], [3, 4])).sum())
+    assert r["scenes"] == 1 and r["zeros_checked"] >= zeros > 0 and still == zeros - r["flipped_to_1"]
+    assert recheck_zeros(dataset, None, workers=1, quiet=True, proposals=3)["scenes"] == 0

@@ -5,7 +5,7 @@ import pytest
 from treetamp.heuristics import features as F
 from treetamp.heuristics.metrics import auroc, binary_metrics
 from treetamp.heuristics.nn import MODELS, Models
-from treetamp.heuristics.reach import N_CANDIDATE, N_REACH
+from treetamp.heuristics.reach import N_BASE_IN, N_CANDIDATE, N_REACH, N_SUMMARY
 
 
 def test_auroc():
@@ -26,7 +26,7 @@ def test_exported_equals_pytorch(tmp_path):
     d, b = DirectionNet().eval(), BaseNet().eval()
     rng = np.random.default_rng(0)
     s_mean, s_std = rng.normal(size=F.N_HEAD).astype(np.float32), rng.uniform(0.5, 2, F.N_HEAD).astype(np.float32)
-    b_mean, b_std = rng.normal(size=N_CANDIDATE).astype(np.float32), rng.uniform(0.5, 2, N_CANDIDATE).astype(np.float32)
+    b_mean, b_std = rng.normal(size=N_BASE_IN).astype(np.float32), rng.uniform(0.5, 2, N_BASE_IN).astype(np.float32)
     export(d, b, s_mean, s_std, b_mean, b_std, {"test": True, "features": F.FEATURE_VERSION, "head": "shared"},
            tmp_path / "heuristics.npz")
     m = Models.load(tmp_path)
@@ -34,20 +34,28 @@ def test_exported_equals_pytorch(tmp_path):
     sc = rng.uniform(0, 1, (3, 9)).astype(np.float32)
     sc[:, 4:9] = 1.0
     reach = rng.uniform(0, 1, (3, 5, N_REACH)).astype(np.float32)
-    head = np.stack([F.head_inputs(i, s, r) for i, s, r in zip(imgs, sc, reach)])
+    summary = rng.uniform(0, 1, (3, 5, N_SUMMARY)).astype(np.float32)
+    geom = np.concatenate([reach, summary], axis=2)
+    head = np.stack([F.head_inputs(i, s, r) for i, s, r in zip(imgs, sc, geom)])
     with torch.no_grad():
         lo, e = d(torch.from_numpy(imgs), torch.from_numpy((head - s_mean) / s_std), return_embedding=True)
     emb = m.embed(imgs)
     assert np.allclose(emb, e.numpy(), atol=1e-4)
     assert np.allclose(m.direction_logits(emb, head), lo.numpy(), atol=1e-4)
-    probs, _ = m.direction_probs(imgs, sc, reach)
+    probs, _ = m.direction_probs(imgs, sc, reach, summary)
     assert np.allclose(probs, 1 / (1 + np.exp(-lo.numpy())), atol=1e-5)
-    feats = rng.normal(size=(7, N_CANDIDATE)).astype(np.float32)
+    feats = rng.normal(size=(7, N_BASE_IN)).astype(np.float32)
     dirs = np.array([0, 1, 2, 3, 4, 0, 1])
     x = np.concatenate([(feats - b_mean) / b_std, (dirs == 0).astype(np.float32)[:, None]], 1)
     with torch.no_grad():
         ref = b(torch.from_numpy(x)).numpy()
     assert np.allclose(m.base_logits(dirs, feats), ref, atol=1e-4)
+    # The ring summary: the planner's NumPy version equals the one training computes.
+    from treetamp.heuristics.train import ring_summary
+
+    grid = rng.normal(size=(2, 5, 40, N_CANDIDATE)).astype(np.float32)
+    grid[..., 0] = rng.uniform(size=(2, 5, 40)) > 0.3
+    assert np.allclose(m.summary(grid, reach[:2]), ring_summary(torch, b, b_mean, b_std, grid, reach[:2]), atol=1e-4)
 
 
 def test_shipped_models_load_without_torch():
@@ -56,7 +64,8 @@ def test_shipped_models_load_without_torch():
 
     code = ("import sys; from treetamp.heuristics.nn import Models; m = Models.load(); "
             "import numpy as np; p, e = m.direction_probs(np.zeros((1, 2, 48, 48), np.float32), "
-            "np.array([[0.05, 0.05, 0.12, 0.7, 1, 1, 1, 1, 1]], np.float32), np.zeros((1, 5, 20), np.float32)); "
+            f"np.array([[0.05, 0.05, 0.12, 0.7, 1, 1, 1, 1, 1]], np.float32), np.zeros((1, 5, {N_REACH}), np.float32), "
+            f"np.zeros((1, 5, {N_SUMMARY}), np.float32)); "
             "assert p.shape == (1, 5) and 'torch' not in sys.modules; print('ok')")
     assert (MODELS / "heuristics.npz").exists()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

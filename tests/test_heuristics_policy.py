@@ -21,7 +21,11 @@ class FakeModels:
     def __init__(self, probs):
         self.probs = np.asarray(probs, dtype=np.float64)
 
-    def direction_probs(self, images, scalars, reach, hand_fits=None):
+    def summary(self, grid, reach):
+        assert grid.shape[:2] == (1, 5) and reach.shape[:2] == (1, 5)
+        return np.zeros((1, 5, 6), np.float32)
+
+    def direction_probs(self, images, scalars, reach, summary, hand_fits=None):
         return self.probs[None], np.zeros((1, 64), np.float32)
 
     def base_probs(self, direction, feats):

@@ -40,7 +40,7 @@ def test_footprint_agrees_with_the_simulator():
     spec = generate_scenes("cluttered", 1, 3)[0]
     rects = RC.floor_rects(spec)
     box = spec.boxes[0]
-    agree = n = 0
+    agree = n = wrong_free = 0
     with World(spec) as w:
         cc = PickStreams(w).cc
         c, s = math.cos(box.pose[2]), math.sin(box.pose[2])
@@ -52,9 +52,12 @@ def test_footprint_agrees_with_the_simulator():
             free = ~RC.overlaps(bases, RC.rects_in_frame(rects, box.pose))
             for q, f in zip(bases, free):
                 world_q = (box.pose[0] + c * q[0] - s * q[1], box.pose[1] + s * q[0] + c * q[1], q[2] + box.pose[2])
-                agree += (cc.base_check(world_q) is None) == f
+                hit = cc.base_check(world_q) is not None
+                agree += (not hit) == f
+                wrong_free += hit and f
                 n += 1
-    assert n > 300 and agree / n > 0.98
+    # The footprint keeps the simulator's margin: nothing free here hits there.
+    assert n > 300 and agree / n > 0.98 and wrong_free == 0
 
 
 def test_known_rings():
@@ -94,3 +97,42 @@ def test_quarter_turn_permutes_directions():
                        (Box("box0", "table1", (b0.pose[0], b0.pose[1], -math.pi / 2), b0.size),), turned.goal)
     b = RC.target_reach_features(turned, "box0")
     assert np.allclose(F.rotate_reach(a, 1), b, atol=1e-5)
+
+
+def test_approach_line_behind_the_hand():
+    """box0 sits 4 cm inside the +x edge: behind a +x grasp the table ends at once, behind a
+    -x grasp it goes on past the line's end; a tall box 15 cm behind the +x face is seen at
+    that distance, not before."""
+    s = _edge_scene()
+    target = Box("box0", "table1", (0.7, 0.0, 0.0), (0.05, 0.05, 0.12))
+    wall = Box("box1", "table1", (0.85, 0.0, 0.0), (0.06, 0.3, 0.3))
+    walled = SceneSpec(s.name, s.family, s.robot_base, s.tables, s.obstacles, (target, wall), s.goal)
+    a = RC.target_reach_features(s, "box0")[:, RC.N_RING:]
+    b = RC.target_reach_features(walled, "box0")[:, RC.N_RING:]
+    px, nx = 1, 2
+    assert np.all(a[0] == 0)                                  # +z: no line behind the hand
+    assert a[px, 0] <= 0.06 and a[nx, 0] == RC.APPROACH_NONE
+    assert np.all(a[px, 1:9] == RC.APPROACH_NONE)
+    # the wall's near face is 0.85 - 0.03 - (0.7 + 0.025 - 0.02) = 0.115 m behind the tool point
+    assert 0.06 <= b[px, 1] <= 0.12 and b[px, 2] < b[px, 1]   # the wider corridor meets it first
+    assert b[px, 0] == pytest.approx(0.3)                     # the table ends at x = 1.0
+    # its top (1.0 m) is 0.24 m above the tool point (box centre, 0.76 m): under the last height
+    assert b[px, 5] == b[px, 1] and b[px, 7] == RC.APPROACH_NONE and b[px, 9] == a[px, 9]
+
+
+def test_ring_grid_and_summary():
+    spec = _edge_scene()
+    grid = RC.ring_grid(spec, "box0")
+    assert grid.shape == (5, RC.N_GRID, RC.N_CANDIDATE)
+    px, nx = 1, 2
+    assert grid[px, :, 0].mean() > 0.5 and grid[nx, :, 0].mean() < 0.05    # as the ring features say
+    assert abs(RC.grasp_yaw(DIRECTIONS[px], (0.05, 0.05, 0.12))) == pytest.approx(math.pi)
+    # the wrist's turn seen from the base: a base facing the box from +x heads along -x
+    facing = np.abs(grid[px, :, 13] - 1.0) < 0.1
+    assert facing.any() and np.all(np.abs(grid[px, facing, 14]) < 0.5)
+    p = np.zeros((2, RC.N_GRID))
+    p[0, 7] = 0.9
+    p[1, :20] = 0.3
+    out = RC.summarise(p)
+    assert out[0] == pytest.approx([0.9, 0.3, 0.09, 1 / RC.N_GRID, 1 / RC.N_GRID, -math.log(0.1) / 10], abs=1e-6)
+    assert out[1] == pytest.approx([0.3, 0.3, 0.3, 0.0, 20 / RC.N_GRID, -20 * math.log(0.7) / 10], abs=1e-6)

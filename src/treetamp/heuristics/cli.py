@@ -55,7 +55,7 @@ def _datagen(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder", str(out))
     if args.recheck_zeros is not None:
-        from treetamp.heuristics.datagen import recheck_zeros
+        from treetamp.heuristics.recheck import recheck_zeros
 
         if not (out / "shards").is_dir():
             raise InputError(f"no dataset (shards/) in {out} to recheck", str(out))
@@ -77,7 +77,7 @@ def add_train_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train the direction and base networks (PyTorch, CPU)")
     p.add_argument("data", help="dataset folder from `treetamp datagen`")
     p.add_argument("--out", required=True, help="folder for heuristics.npz and train_report.json")
-    p.add_argument("--epochs", type=_positive, default=30, help="direction-network epochs")
+    p.add_argument("--epochs", type=_positive, default=15, help="direction-network epochs")
     p.add_argument("--base-epochs", type=_positive, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=_positive, default=2)

@@ -42,7 +42,9 @@ def _job(args) -> tuple[str, int, int, float]:
     lab = L.label_scene(spec, label_seed, dense=L.DENSE_SWEEP[:n_dense], dense_ik_tries=ik_tries)
     arrays = lab.arrays()
     arrays.update(scene=np.array(spec.name), family=np.array(family), scene_seed=np.array(seed),
-                  scene_index=np.array(index), label_seed=np.array(label_seed))
+                  scene_index=np.array(index), label_seed=np.array(label_seed),
+                  dense_bases=np.array(n_dense), dense_ik_tries=np.array(ik_tries),
+                  feature_version=np.array(F.FEATURE_VERSION))
     path = Path(out) / "shards" / f"{spec.name}.npz"
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, **arrays)
@@ -104,8 +106,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     return manifest
 
 
-def load_dataset(path) -> dict[str, np.ndarray]:
-    """All shards of a dataset folder (or one .npz) concatenated; base_target made global."""
+def _shard_files(path) -> list[Path]:
     path = Path(path)
     files = sorted((path / "shards").glob("*.npz")) if path.is_dir() else [path]
     files = [f for f in files if not f.name.endswith(".tmp.npz")]
@@ -113,6 +114,14 @@ def load_dataset(path) -> dict[str, np.ndarray]:
         from treetamp.errors import InputError
 
         raise InputError(f"no labelled scenes (shards/*.npz) in {path}", str(path))
+    return files
+
+
+def load_dataset(path, grids: bool = False) -> dict[str, np.ndarray]:
+    """All shards of a dataset folder (or one .npz) concatenated; base_target made global.
+    grids: also the ring grid of every target ("grid", (T, 5, N_GRID, N_CANDIDATE) float16,
+    reach.ring_grid on the regenerated scene), which the direction head's summary needs."""
+    files = _shard_files(path)
     add_reach(files)
     keys_t = ("images", "scalars", "reach", "direction", "reason")
     keys_b = ("base_direction", "base_features", "base_candidate", "base_seed", "base_label", "base_sweep")
@@ -132,34 +141,76 @@ def load_dataset(path) -> dict[str, np.ndarray]:
     data = {k: np.concatenate(v) for k, v in acc.items()}
     data["scenes"] = np.array([s for s, _ in scenes])
     data["scene_seeds"] = np.array(sorted({s for _, s in scenes}))
+    if grids:
+        data["grid"] = dataset_grids(files)
     return data
 
 
+def _specs_of(files) -> dict[str, object]:
+    """{shard path: the regenerated scene} (generate_scenes is prefix-stable in the count)."""
+    from treetamp.world.generate import generate_scenes
+
+    keys = {}
+    for f in files:
+        with np.load(f) as z:
+            keys[str(f)] = (str(z["family"]), int(z["scene_seed"]), int(z["scene_index"]))
+    need: dict[tuple[str, int], int] = {}
+    for fam, seed, index in keys.values():
+        need[(fam, seed)] = max(need.get((fam, seed), 0), index + 1)
+    made = {k: generate_scenes(k[0], n, k[1]) for k, n in need.items()}
+    return {f: made[(fam, seed)][index] for f, (fam, seed, index) in keys.items()}
+
+
+def _grids_job(args) -> np.ndarray:
+    from treetamp.heuristics import reach as RC
+
+    spec, targets = args
+    if not targets:
+        return np.zeros((0, 5, RC.N_GRID, RC.N_CANDIDATE), np.float16)
+    return np.stack([RC.ring_grid(spec, t) for t in targets]).astype(np.float16)
+
+
+def dataset_grids(files, workers: int = 2) -> np.ndarray:
+    """(T, 5, N_GRID, N_CANDIDATE) float16: reach.ring_grid of every target of the shards, in
+    load_dataset's order (pure geometry, ~25 ms per target; spread over `workers`)."""
+    from treetamp.heuristics import reach as RC
+
+    specs = _specs_of(files)
+    jobs = []
+    for f in files:
+        with np.load(f) as z:
+            jobs.append((specs[str(f)], [str(t) for t in z["targets"]]))
+    jobs = [j for j in jobs if j[1]]
+    if not jobs:
+        return np.zeros((0, 5, RC.N_GRID, RC.N_CANDIDATE), np.float16)
+    if workers > 1 and len(jobs) > 8:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            parts = pool.map(_grids_job, jobs, chunksize=8)
+    else:
+        parts = [_grids_job(j) for j in jobs]
+    return np.concatenate(parts)
+
+
 def add_reach(files) -> int:
-    """Write the reach-ring features and the base samples' candidate features (reach.py,
-    feature version 2) into shards labelled before they existed (or with other counts): the scene is regenerated from the shard's (family, seed, index) and must
-    render the very images stored in the shard, or the shard is refused (the generator has
-    changed since: relabel it). Returns how many shards were upgraded."""
+    """Write the reach and approach features and the base samples' candidate features
+    (reach.py, feature version FEATURE_VERSION) into shards labelled before they existed (or
+    by an older version): the scene is regenerated from the shard's (family, seed, index) and
+    must render the very images stored in the shard, or the shard is refused (the generator
+    has changed since: relabel it). Returns how many shards were upgraded."""
     from treetamp.errors import InputError
     from treetamp.heuristics import reach as RC
-    from treetamp.world.generate import generate_scenes
 
     todo = []
     for f in files:
         with np.load(f) as z:
-            if ("reach" not in z.files or z["reach"].shape[-1] != RC.N_REACH or "base_candidate" not in z.files
-                    or z["base_candidate"].shape[-1] != RC.N_CANDIDATE):
+            stored = int(z["feature_version"]) if "feature_version" in z.files else 0
+            if stored != F.FEATURE_VERSION:
                 todo.append(f)
-    need: dict[tuple[str, int], int] = {}
-    for f in todo:
-        with np.load(f) as z:
-            key = (str(z["family"]), int(z["scene_seed"]))
-            need[key] = max(need.get(key, 0), int(z["scene_index"]) + 1)
-    specs = {k: generate_scenes(k[0], n, k[1]) for k, n in need.items()}
+    specs = _specs_of(todo)
     for f in todo:
         with np.load(f) as z:
             arrays = {k: z[k] for k in z.files}
-        spec = specs[(str(arrays["family"]), int(arrays["scene_seed"]))][int(arrays["scene_index"])]
+        spec = specs[str(f)]
         renderer = F.SceneRenderer(spec)
         try:
             for t, img in zip(arrays["targets"], arrays["images"]):
@@ -173,6 +224,7 @@ def add_reach(files) -> int:
                                    ) if len(arrays["targets"]) else np.zeros((0, 5, RC.N_REACH), np.float32)
         arrays["base_candidate"] = RC.candidates_of_samples(arrays["base_features"], arrays["base_direction"],
                                                            arrays["base_target"], spec, arrays["targets"])
+        arrays["feature_version"] = np.array(F.FEATURE_VERSION)
         tmp = f.with_suffix(".tmp.npz")
         np.savez_compressed(tmp, **arrays)
         os.replace(tmp, f)
@@ -182,9 +234,13 @@ def add_reach(files) -> int:
 def _relabel_job(args) -> tuple[str, int, int, float]:
     """Upgrade one version-1 shard to the version-2 direction labels: run the dense sweep
     (labels.dense_feasible) on its 0 labels whose reason is "base" or "ik". What label_scene
-    computes for version 2, without re-rendering or re-sampling what version 1 already did."""
+    computes for version 2, without re-rendering or re-sampling what version 1 already did.
+    With `only` (a recheck), just those pairs, skipping a dense sweep already run on a pair;
+    with `proposals` {(t, d): poses}, IK is also tried from those base poses
+    (labels.poses_feasible)."""
     src, dst, n_dense, ik_tries = args[:4]
     only = args[4] if len(args) > 4 else None     # (target, direction) pairs to check, or all
+    proposals = args[5] if len(args) > 5 else {}
     from treetamp.streams.pick import PickStreams
     from treetamp.world.generate import generate_scenes
     from treetamp.world.sim import World
@@ -201,6 +257,8 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     todo = [(t, d) for t in range(direction.shape[0]) for d in range(5)
             if direction[t, d] == 0 and L.REASONS[reason[t, d]] in ("base", "ik")
             and (only is None or (t, d) in only)]
+    swept = {(int(a), int(b)) for a, b in arrays.get("rechecked", np.zeros((0, 2), int))}
+    proposed = {(int(a), int(b)) for a, b in arrays.get("proposals_checked", np.zeros((0, 2), int))}
     flipped = 0
     if todo:
         world = World(spec)
@@ -208,9 +266,15 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
             streams = PickStreams(world)
             for t, d in todo:
                 obj = str(arrays["targets"][t])
-                ok, why = L.dense_feasible(world, streams, obj, DIRECTIONS[d],
-                                           L._rng(spec.name, obj, d, label_seed, "|dense"),
-                                           L.DENSE_SWEEP[:n_dense], ik_tries)
+                ok, why = False, L.REASONS[reason[t, d]]
+                if (t, d) not in swept:
+                    ok, why = L.dense_feasible(world, streams, obj, DIRECTIONS[d],
+                                               L._rng(spec.name, obj, d, label_seed, "|dense"),
+                                               L.DENSE_SWEEP[:n_dense], ik_tries)
+                if not ok and (t, d) in proposals:
+                    ok = L.poses_feasible(world, streams, obj, DIRECTIONS[d],
+                                          L._rng(spec.name, obj, d, label_seed, "|proposals"), proposals[(t, d)],
+                                          ik_tries)
                 if ok:
                     direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
                     flipped += 1
@@ -222,7 +286,9 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     if only is None:
         arrays.update(dense_bases=np.array(n_dense), dense_ik_tries=np.array(ik_tries))
     else:
-        arrays["rechecked"] = np.array(sorted(only), dtype=np.int16).reshape(-1, 2)
+        arrays["rechecked"] = np.array(sorted(swept | set(only)), dtype=np.int16).reshape(-1, 2)
+    if proposals:
+        arrays["proposals_checked"] = np.array(sorted(proposed | set(proposals)), dtype=np.int16).reshape(-1, 2)
     path = Path(dst)
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, **arrays)
@@ -269,41 +335,3 @@ def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | 
     m["shards"] = len(list((dst / "shards").glob("*.npz")))
     (dst / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
     return m
-
-
-def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 2, quiet: bool = False) -> dict:
-    """Spend more labelling where a 0 label is doubtful: every 0 label (reason base or IK) that
-    the given models score above `threshold` gets the full dense sweep (all of DENSE_SWEEP,
-    DENSE_IK_TRIES calls per base), in place. The cheap training sweep misses ~2 % of the
-    feasible directions (held-out scenes, full vs 192 x 1 sweep: 6 of 290 labels); those are
-    the zeros a model doubts. Recorded in each shard ("rechecked") and in the manifest."""
-    from treetamp.heuristics.evaluate import predict
-    from treetamp.heuristics.nn import Models
-
-    path = Path(path)
-    models = Models.load(models_dir)
-    files = [f for f in sorted((path / "shards").glob("*.npz")) if not f.name.endswith(".tmp.npz")]
-    add_reach(files)
-    jobs = []
-    n_checked = 0
-    for f in files:
-        with np.load(f) as z:
-            if "rechecked" in z.files:
-                continue
-            data = {k: z[k] for k in ("images", "scalars", "reach", "reason", "base_target", "base_direction",
-                                      "base_candidate")}
-            direction, reason = z["direction"], z["reason"]
-        pd, _ = predict(models, data)
-        only = {(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & (pd > threshold)
-                                                            & np.isin(reason, [3, 4])))}
-        jobs.append((str(f), str(f), len(L.DENSE_SWEEP), L.DENSE_IK_TRIES, only))
-        n_checked += len(only)
-    t0 = time.perf_counter()
-    _, flipped = _run_relabel_jobs(jobs, workers, "rechecking zeros", quiet)
-    m = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
-    m.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
-                                         "zeros_checked": n_checked, "flipped_to_1": flipped,
-                                         "dense_sweep_bases": len(L.DENSE_SWEEP), "dense_ik_tries": L.DENSE_IK_TRIES,
-                                         "elapsed_s": round(time.perf_counter() - t0, 1)})
-    (path / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
-    return m["rechecks"][-1]

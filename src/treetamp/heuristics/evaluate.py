@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from treetamp.heuristics.metrics import binary_metrics
-from treetamp.heuristics.nn import Models
+from treetamp.heuristics.nn import Models, base_inputs
 
 
 def hand_fits(reason: np.ndarray) -> np.ndarray:
@@ -27,17 +27,18 @@ def hand_fits(reason: np.ndarray) -> np.ndarray:
 
 
 def predict(models: Models, data) -> tuple[np.ndarray, np.ndarray]:
-    """(direction probabilities (T, 5), base probabilities (B,)) for labelled arrays."""
-    pd, emb = [], []
-    for i in range(0, len(data["scalars"]), 256):
-        p, e = models.direction_probs(data["images"][i:i + 256].astype(np.float32), data["scalars"][i:i + 256],
-                                      data["reach"][i:i + 256], hand_fits(data["reason"][i:i + 256]))
+    """(direction probabilities (T, 5), base probabilities (B,)) for labelled arrays with their
+    ring grids (load_dataset(..., grids=True) or label_specs)."""
+    pd = []
+    for i in range(0, len(data["scalars"]), 64):
+        j = slice(i, i + 64)
+        summary = models.summary(data["grid"][j], data["reach"][j])
+        p, _ = models.direction_probs(data["images"][j].astype(np.float32), data["scalars"][j], data["reach"][j],
+                                      summary, hand_fits(data["reason"][j]))
         pd.append(p)
-        emb.append(e)
     pd = np.concatenate(pd) if pd else np.zeros((0, 5))
-    emb = np.concatenate(emb) if emb else np.zeros((0, 64))
-    t = data["base_target"]
-    pb = models.base_probs(data["base_direction"].astype(int), data["base_candidate"]) if len(t) else np.zeros(0)
+    t, d = data["base_target"], data["base_direction"].astype(int)
+    pb = models.base_probs(d, base_inputs(data["base_candidate"], data["reach"][t, d])) if len(t) else np.zeros(0)
     return pd, pb
 
 
@@ -66,6 +67,7 @@ def score(models: Models, data) -> dict:
 def label_specs(specs, label_seed: int = 0, progress: bool = True) -> dict:
     """Label scenes in this process into the arrays load_dataset returns."""
     from treetamp.heuristics.labels import label_scene
+    from treetamp.heuristics.reach import N_CANDIDATE, N_GRID, ring_grid
     from treetamp.progress import ProgressLine
 
     bar = ProgressLine(len(specs), label="labelling scenes", enabled=progress)
@@ -76,6 +78,8 @@ def label_specs(specs, label_seed: int = 0, progress: bool = True) -> dict:
         n = len(lab["targets"])
         lab["base_target"] = lab["base_target"] + offset
         lab["target_family"] = np.full(n, spec.family, dtype=object)
+        lab["grid"] = np.stack([ring_grid(spec, str(t)) for t in lab["targets"]]).astype(np.float16) if n else \
+            np.zeros((0, 5, N_GRID, N_CANDIDATE), np.float16)
         offset += n
         for k, v in lab.items():
             acc.setdefault(k, []).append(v)
@@ -94,7 +98,7 @@ def load_for_eval(scenes: str, count: int, seed: int, label_seed: int = 0, progr
     if path.is_dir() and (path / "shards").is_dir():
         from treetamp.heuristics.datagen import load_dataset
 
-        return load_dataset(path)
+        return load_dataset(path, grids=True)
     if path.is_dir() or path.is_file():
         from treetamp.world.scenario import load_scenario
 

@@ -40,7 +40,8 @@ DEPTH_ABOVE = 1.8                # m above the target bottom still inside the ne
 DEPTH_BELOW = 1.2                # m below it (the floor is at most 0.9 m below)
 HEIGHT_CLIP = 1.0
 N_SCALARS = 9                    # size (3), bottom height, geometric feasibility of the 5 directions
-FEATURE_VERSION = 2               # 2: reach-ring features (reach.py) in the direction head
+FEATURE_VERSION = 3               # 2: reach-ring features (reach.py) in the direction head;
+                                  # 3: + approach-line features, base-network summary of the ring
 
 # Rotation by +90 deg about z maps direction index i (DIRECTIONS order +z,+x,-x,+y,-y) to ROT90[i].
 _ROT90 = {Direction.PZ: Direction.PZ, Direction.PX: Direction.PY, Direction.PY: Direction.NX,
@@ -281,9 +282,11 @@ def rotate_reach(reach: np.ndarray, k: int) -> np.ndarray:
 
 
 def _n_reach() -> int:
-    from treetamp.heuristics.reach import N_REACH
+    """Per-direction geometry the head sees after the map features: reach.target_reach_features
+    then the base network's summary of the ring grid (reach.summarise)."""
+    from treetamp.heuristics.reach import N_REACH, N_SUMMARY
 
-    return N_REACH
+    return N_REACH + N_SUMMARY
 
 
 N_HEAD = N_SCALARS + 5 * N_DIR_FEATURES + 5 * _n_reach()
@@ -301,6 +304,7 @@ def per_direction_split(head, cat, reshape):
 
 def head_inputs(img: np.ndarray, scalars: np.ndarray, reach: np.ndarray) -> np.ndarray:
     """(N_HEAD,) what the direction head sees beside the CNN embedding: the scalars, the
-    per-direction map features and the per-direction reach-ring features (reach.py)."""
+    per-direction map features and the per-direction geometry `reach` (5, N_REACH + N_SUMMARY):
+    reach.target_reach_features, then the base network's summary of the ring (reach.summarise)."""
     return np.concatenate([np.asarray(scalars, np.float32)[:N_SCALARS], direction_features(img, scalars).reshape(-1),
                            np.asarray(reach, np.float32).reshape(-1)])

@@ -177,6 +177,28 @@ def dense_feasible(world, streams, obj, d, rng, dense=DENSE_SWEEP, ik_tries: int
     return False, why
 
 
+def poses_feasible(world, streams, obj, d, rng, poses, ik_tries: int = DENSE_IK_TRIES) -> bool:
+    """Whether IK succeeds from any of the given base poses ((k, 3) x, y, yaw in the target's
+    frame, e.g. the base network's best cells of reach.ring_grid) with a free base: a witness
+    search for 0 labels a model doubts. A success is a real grasp, so a label it flips is
+    right whatever proposed the poses."""
+    from treetamp.world.types import BaseConf
+
+    g = streams.grasp(obj, d)
+    if isinstance(g, StreamFailure):
+        return False
+    x, y, _, yaw = world.box_poses[obj]
+    c, s = math.cos(yaw), math.sin(yaw)
+    for q in np.asarray(poses, dtype=np.float64).reshape(-1, 3):
+        wq = BaseConf(x + c * q[0] - s * q[1], y + s * q[0] + c * q[1], q[2] + yaw)
+        if streams.cc.base_check(wq.as_tuple()):
+            continue
+        for _ in range(ik_tries):
+            if not isinstance(streams.inverse_kinematics(obj, g, wq, rng), StreamFailure):
+                return True
+    return False
+
+
 def _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc, out) -> tuple[bool, str]:
     ti, di, bt, bd, bf, bs, bl, bsw = out
     if isinstance(streams.grasp_direction(obj, d), StreamFailure):

@@ -5,16 +5,19 @@ same layouts). Architecture (mirrored exactly by train.py):
 
 - trunk: 3 x [conv 3x3 (padding 1) -> ReLU -> max-pool 2], flatten (C, H, W), linear -> ReLU:
   a (2, 48, 48) height-map pair -> an embedding of `EMBED` numbers.
-- direction head, shared by the five directions (feature version 2): for direction d,
-  [embedding, normalised scalars, d's normalised map and reach features
-  (features.per_direction_split of features.head_inputs), one-hot d] -> linear -> ReLU ->
-  linear -> ReLU -> linear -> d's logit. Sharing lets every side label teach the same
-  "corridor and ring -> feasible" function.
 - base network (an MLP): [normalised exact geometry of the candidate (reach.candidate_features:
   free footprint, shoulder-to-tool distance and height, angle off the face normal, reach over
-  the table, forearm corridor, ...), 1 for a top grasp] -> linear -> ReLU -> linear -> ReLU ->
+  the table, forearm corridor, the wrist's turn, ...) and of the line behind the hand
+  (reach.approach_features), 1 for a top grasp] -> linear -> ReLU -> linear -> ReLU ->
   linear -> 1 logit. No image: the geometry generalises (held-out AUROC 0.99 against 0.96
   for the version-1 network on the CNN embedding and coarse-map features).
+- direction head, shared by the five directions (feature version 3): for direction d,
+  [embedding, normalised scalars, d's normalised map features, reach and approach features
+  and the base network's summary of d's ring grid (features.per_direction_split of
+  features.head_inputs), one-hot d] -> linear -> ReLU -> linear -> ReLU -> linear -> d's
+  logit. Sharing lets every side label teach the same "corridor and ring -> feasible"
+  function; the summary (reach.summarise of the base network over reach.ring_grid) is the
+  base network's answer to "is some base good", which the head corrects with the rest.
 """
 from __future__ import annotations
 
@@ -103,9 +106,10 @@ class Models:
             x = np.maximum(x @ p[f"dir.head{i}.weight"].T + p[f"dir.head{i}.bias"], 0.0)
         return (x @ p["dir.head2.weight"].T + p["dir.head2.bias"])[..., 0]
 
-    def direction_probs(self, images: np.ndarray, scalars: np.ndarray, reach: np.ndarray,
+    def direction_probs(self, images: np.ndarray, scalars: np.ndarray, reach: np.ndarray, summary: np.ndarray,
                         hand_fits: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(probabilities (N, 5), embeddings (N, EMBED)); reach (N, 5, N_REACH) from reach.py.
+        """(probabilities (N, 5), embeddings (N, EMBED)); reach (N, 5, N_REACH) from
+        reach.target_reach_features, summary (N, 5, N_SUMMARY) from `summary`.
         Directions the deterministic checks rule out get probability 0: the box's shape
         (scalars[:, 4:9] == 0, sample-grasp-direction) and, when given, the hand probe of
         sample-grasp (hand_fits (N, 5) == 0). The network predicts the rest: base and IK."""
@@ -114,7 +118,8 @@ class Models:
         images = np.asarray(images, dtype=np.float32).reshape(-1, 2, images.shape[-2], images.shape[-1])
         emb = self.embed(images)
         s = np.asarray(scalars, dtype=np.float32).reshape(emb.shape[0], -1)
-        r = np.asarray(reach, dtype=np.float32).reshape(emb.shape[0], 5, -1)
+        r = np.concatenate([np.asarray(reach, dtype=np.float32).reshape(emb.shape[0], 5, -1),
+                            np.asarray(summary, dtype=np.float32).reshape(emb.shape[0], 5, -1)], axis=2)
         head = np.stack([head_inputs(im, sc, rc) for im, sc, rc in zip(images, s, r)])
         mask = s[:, 4:9] > 0.5
         if hand_fits is not None:
@@ -123,7 +128,7 @@ class Models:
 
     # ------------------------------------------------------------ base network
     def base_logits(self, direction: np.ndarray, feats: np.ndarray) -> np.ndarray:
-        """One row per candidate: direction (n,) int, feats (n, reach.N_CANDIDATE)."""
+        """One row per candidate: direction (n,) int, feats (n, N_BASE_IN) = base_inputs."""
         p = self.p
         f = (np.asarray(feats, dtype=np.float32) - p["base_mean"]) / p["base_std"]
         top = (np.asarray(direction, dtype=int).reshape(-1, 1) == 0).astype(np.float32)
@@ -137,3 +142,25 @@ class Models:
         one int for all or one per row."""
         direction = np.broadcast_to(np.asarray(direction).reshape(-1), (len(feats),))
         return _sigmoid(self.base_logits(direction, feats))
+
+    def summary(self, grid: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """(N, 5, N_SUMMARY): the base network over each direction's ring grid
+        (reach.ring_grid, (N, 5, N_GRID, N_CANDIDATE)), summarised (reach.summarise); reach
+        (N, 5, N_REACH) gives each direction's approach features."""
+        from treetamp.heuristics.reach import summarise
+
+        grid = np.asarray(grid, dtype=np.float32)
+        n, nd, ng, _ = grid.shape
+        feats = base_inputs(grid.reshape(n * nd * ng, -1), np.broadcast_to(
+            np.asarray(reach, np.float32)[:, :, None, :], (n, nd, ng, reach.shape[-1])).reshape(n * nd * ng, -1))
+        d = np.broadcast_to(np.arange(nd)[None, :, None], (n, nd, ng)).reshape(-1)
+        p = self.base_probs(d, feats).reshape(n, nd, ng) * (grid[..., 0] > 0.5)
+        return summarise(p)
+
+
+def base_inputs(candidate: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """(n, N_BASE_IN) what the base network sees of a candidate: its reach.candidate_features
+    and its direction's approach features (the last N_APPROACH columns of a reach row)."""
+    from treetamp.heuristics.reach import N_APPROACH
+
+    return np.concatenate([np.asarray(candidate, np.float32), np.asarray(reach, np.float32)[:, -N_APPROACH:]], axis=1)

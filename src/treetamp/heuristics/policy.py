@@ -9,8 +9,10 @@
   in one batch by the base network, proposed best first (greedily spread out so that
   consecutive proposals are not near-copies). The ranked list is cached per (target, grasp).
 
-The view of a target is rendered once per target (the scene's boxes at their initial poses:
-the pick skeletons never move another box before a pick) and cached with its predictions.
+The view of a target is computed once per target (the scene's boxes at their initial poses:
+the pick skeletons never move another box before a pick) and cached with its predictions:
+the two height maps, the reach and approach features, the base network's summary of each
+direction's ring grid, and the hand probes.
 """
 from __future__ import annotations
 
@@ -22,8 +24,8 @@ import numpy as np
 
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import tcp_in_target, to_target_frame
-from treetamp.heuristics.nn import Models
-from treetamp.heuristics.reach import candidate_features, surroundings, target_reach_features
+from treetamp.heuristics.nn import Models, base_inputs
+from treetamp.heuristics.reach import candidate_features, grasp_yaw, ring_grid, surroundings, target_reach_features
 from treetamp.world.types import DIRECTIONS, StreamFailure
 
 DEFAULT_THRESHOLD = 0.2
@@ -45,13 +47,14 @@ class LearnedPolicy:
         self.models = models if models is not None else default_models()
         self.threshold, self.candidates = threshold, candidates
         self._renderer: F.SceneRenderer | None = None
-        self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
         self._env: dict[str, Any] = {}
 
     # ------------------------------------------------------------ the view of a target
     def view(self, obj: str):
-        """(images, scalars, direction probabilities (5,), embedding) of a box, cached."""
+        """(images, scalars, direction probabilities (5,), embedding, reach features) of a box,
+        cached."""
         v = self._views.get(obj)
         if v is None:
             if self._renderer is None:
@@ -61,11 +64,12 @@ class LearnedPolicy:
             img = self._renderer.height_maps(obj)
             sc = F.target_scalars(size, bottom)
             reach = target_reach_features(self.world.spec, obj)
+            summary = self.models.summary(ring_grid(self.world.spec, obj)[None], reach[None])
             # The hand probe (sample-grasp) is deterministic and cheap, and the search runs it
             # next anyway: directions it rules out are certain failures, not predictions.
             hand = np.array([[not isinstance(self.streams.grasp(obj, d), StreamFailure) for d in DIRECTIONS]])
-            probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], hand)
-            v = self._views[obj] = (img, sc, probs[0], emb[0])
+            probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, hand)
+            v = self._views[obj] = (img, sc, probs[0], emb[0], reach)
         return v
 
     def direction_scores(self, obj: str) -> dict[str, float]:
@@ -153,9 +157,13 @@ class LearnedPolicy:
         env = self._env.get(obj)
         if env is None:
             env = self._env[obj] = surroundings(self.world.spec, obj)
+        box = self.world.spec.box(obj)
+        d = grasp.direction
         feats = candidate_features(to_target_frame(self.world, obj, poses), tcp_in_target(self.world, obj, grasp),
-                                   self.world.spec.bottom(self.world.spec.box(obj)), grasp.direction, env)
-        return self.models.base_probs(DIRECTIONS.index(grasp.direction), feats)
+                                   self.world.spec.bottom(box), d, env, grasp_yaw(d, box.size))
+        di = DIRECTIONS.index(d)
+        reach = self.view(obj)[4]
+        return self.models.base_probs(di, base_inputs(feats, np.broadcast_to(reach[di], (len(feats), reach.shape[1]))))
 
     def rank_bases(self, obj: str, grasp, rng: np.random.Generator) -> list[np.ndarray]:
         seeds = rng.random((self.candidates, 3))

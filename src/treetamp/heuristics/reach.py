@@ -7,7 +7,9 @@ height maps show table edges to 7 cm only, and the base's collision is decided t
 the direction head also gets the ring itself, scored in exact 2-D geometry: the footprint (an
 oriented square) against the footprints of the floor-standing furniture (tables, floor
 obstacles). Nothing here touches the simulator: these are the same rectangles the scene file
-states, so the features cost well under a millisecond per target.
+states. Three views of it: the ring summarised per direction (reach_features), the line
+behind the hand along the approach (approach_features), and every pose of the ring's grid one
+by one (candidate_features, ring_grid) for the base network to score.
 
 All features are in the target's frame and per direction, so a quarter turn of the scene only
 permutes the direction axis (features.rotate_labels on axis -2).
@@ -22,12 +24,18 @@ import numpy as np
 from treetamp.streams import grasps as G
 from treetamp.streams.pick import REACH, RING_MIN, SIDE_SPREAD, YAW_SPREAD   # the stream's ring
 from treetamp.world import robot as R
+from treetamp.world.collision import MARGIN
 from treetamp.world.types import DIRECTIONS, Direction
 
 N_RADII, N_ANGLES, N_YAWS = 8, 24, 3
+N_GRID = N_RADII * N_ANGLES * N_YAWS
 RADIUS_BANDS = (0.45, 0.6, 0.75)          # m: shoulder-to-tool horizontal distance bands
-N_REACH = 20                               # features per direction (reach_features)
-FOOT_HALF = R.BASE_SIZE[0] / 2
+N_RING = 20                                # ring features per direction (reach_features)
+N_APPROACH = 10                            # approach-line features per direction
+N_REACH = N_RING + N_APPROACH              # what target_reach_features gives per direction
+# The simulator's base check keeps MARGIN from everything: without it, the poses that hug a
+# table (the best ones) were "free" here and hit the table there.
+FOOT_HALF = R.BASE_SIZE[0] / 2 + MARGIN
 CORRIDOR = 0.05                            # m: half width of the forearm's corridor
 HAND_LENGTH = 0.15                         # m before the tool point left to the hand (sample-grasp)
 TALL = 0.10                                # m above the tool point: surely in the arm's way
@@ -147,7 +155,7 @@ def over_length(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float = 0
 
 
 def reach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
-    """(5, N_REACH) per direction, for a box of `size` whose bottom is at `bottom`.
+    """(5, N_RING) per direction, for a box of `size` whose bottom is at `bottom`.
 
     Columns: 0 the ring exists; 1 fraction of the ring free; 2-5 fraction free in each radius
     band (below 0.45 m, 0.45-0.6, 0.6-0.75, beyond); 6 smallest free radius; 7 smallest angle
@@ -163,7 +171,7 @@ def reach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
     than 0.35 m over a table, 18 the fraction meeting no clutter TALL above the tool point,
     19 the shortest reach over a table from a pose with a clear corridor."""
     rects_t, n_tables = env.floor, env.n_tables
-    out = np.zeros((len(DIRECTIONS), N_REACH), dtype=np.float32)
+    out = np.zeros((len(DIRECTIONS), N_RING), dtype=np.float32)
     for di, d in enumerate(DIRECTIONS):
         g = G.make_grasp("t", d, size)
         if g is None:
@@ -214,18 +222,83 @@ def reach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
     return out
 
 
+# ---------------------------------------------------------------- behind the hand
+APPROACH_STEPS = np.arange(0.0, 0.62, 0.02)   # m behind the tool point along the face normal
+APPROACH_NONE = 0.7                            # "nothing within the line"
+APPROACH_HEIGHTS = (0.0, 0.05, 0.12, 0.25)     # m above the tool point
+APPROACH_WIDTHS = (0.04, 0.10)                 # m each side of the line
+
+
+def _inside(pts: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
+    """(N,) whether each 2-D point lies in any rectangle grown by `grow`."""
+    if len(rects) == 0:
+        return np.zeros(len(pts), dtype=bool)
+    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = pts[:, :1] - cx, pts[:, 1:2] - cy
+    return ((np.abs(c * dx + s * dy) <= hx + grow) & (np.abs(-s * dx + c * dy) <= hy + grow)).any(axis=1)
+
+
+def _first(hit: np.ndarray) -> float:
+    return float(APPROACH_STEPS[np.argmax(hit)]) if hit.any() else APPROACH_NONE
+
+
+def approach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
+    """(5, N_APPROACH) per side direction (zeros for +z): what lies behind the hand.
+
+    A side grasp approaches along the face normal 4.5 cm above the support, so the hand, the
+    wrist and the forearm occupy the line behind the tool point, low, whatever the base: the
+    arm's links hit the table top when the table goes on far behind the box, and neighbours
+    behind it at the pre-grasp. The ring features cannot see this (they follow the line from
+    the shoulder), and it was the commonest cause of the direction network's errors.
+    Columns: 0 how far behind the tool point the table goes on; 1-8 distance to the first
+    clutter rising APPROACH_HEIGHTS above the tool point within APPROACH_WIDTHS of the line
+    (heights major); 9 distance to the first floor obstacle within 5 cm of it."""
+    out = np.zeros((len(DIRECTIONS), N_APPROACH), dtype=np.float32)
+    for di, d in enumerate(DIRECTIONS):
+        g = G.make_grasp("t", d, size)
+        if d is Direction.PZ or g is None:
+            continue
+        tcp = np.asarray(g.pose[0], dtype=np.float64)
+        h = bottom + tcp[2] + size[2] / 2
+        n = np.asarray(d.normal[:2], dtype=np.float64)
+        pts = tcp[None, :2] + APPROACH_STEPS[:, None] * n[None]
+        out[di, 0] = _first(~_inside(pts, env.floor[:env.n_tables], 0.0))
+        k = 1
+        for dz in APPROACH_HEIGHTS:
+            rects = env.clutter[env.clutter_top > h + dz]
+            for w in APPROACH_WIDTHS:
+                out[di, k] = _first(_inside(pts, rects, w))
+                k += 1
+        out[di, 9] = _first(_inside(pts, env.floor[env.n_tables:], 0.05))
+    return out
+
+
 def target_reach_features(spec, obj: str) -> np.ndarray:
-    """reach_features of box `obj` of a scene at its initial pose."""
+    """(5, N_REACH): reach_features then approach_features of box `obj` at its initial pose."""
     box = spec.box(obj)
-    return reach_features(box.size, spec.bottom(box), surroundings(spec, obj))
+    env = surroundings(spec, obj)
+    bottom = spec.bottom(box)
+    return np.concatenate([reach_features(box.size, bottom, env), approach_features(box.size, bottom, env)], axis=1)
 
 
 # ---------------------------------------------------------------- one candidate base at a time
-N_CANDIDATE = 13
+N_CANDIDATE = 17
+N_BASE_IN = N_CANDIDATE + N_APPROACH       # the base network's inputs (nn.base_inputs), before the top flag
+
+
+def grasp_yaw(d: Direction, size) -> float:
+    """Yaw in the target frame of what fixes the arm's wrist: the approach for a side grasp,
+    the finger axis for a top grasp (sample-grasp's first choice, grasps.make_grasp)."""
+    if d is Direction.PZ:
+        axes = G.finger_axes(d, size)
+        return 0.0 if not axes or axes[0][0] == 0 else math.pi / 2
+    n = d.normal
+    return math.atan2(-n[1], -n[0])
 
 
 def candidate_features(bases: np.ndarray, tcp: np.ndarray, bottom: float, d: Direction,
-                       env: Surroundings) -> np.ndarray:
+                       env: Surroundings, yaw_g: float = 0.0) -> np.ndarray:
     """(N, N_CANDIDATE) exact geometry of candidate bases (x, y, yaw in the target frame) for
     the grasp whose tool point is `tcp` (target frame, z from the box's bottom).
 
@@ -233,8 +306,10 @@ def candidate_features(bases: np.ndarray, tcp: np.ndarray, bottom: float, d: Dir
     over the shoulder; 3 3-D distance; 4 |angle| of the shoulder off the face normal (0 for
     +z); 5, 6 cos and sin of the tool's bearing seen from the base's heading; 7 reach over a
     table; 8 forearm corridor free of clutter above the tool; 9 free of clutter TALL above it;
-    10 tool height above the floor; 11 the box's bottom height; 12 the ring's outer radius.
-    All relative to the target and the direction: invariant under a turn of the scene."""
+    10 tool height above the floor; 11 the box's bottom height; 12 the ring's outer radius;
+    13-16 cos, sin, cos 2x, sin 2x of the grasp's yaw `yaw_g` (grasp_yaw) seen from the base's
+    heading: which way the wrist must turn (the 2x pair is what a top grasp's symmetric
+    fingers care about). All relative to the target and the direction: invariant under a turn of the scene."""
     bases = np.asarray(bases, dtype=np.float64).reshape(-1, 3)
     bx, by, yaw = bases[:, 0], bases[:, 1], bases[:, 2]
     mx, my = R.MOUNT_XY
@@ -261,6 +336,44 @@ def candidate_features(bases: np.ndarray, tcp: np.ndarray, bottom: float, d: Dir
     out[:, 9] = over_length(sh, end, env.clutter[env.clutter_top > h + TALL], CORRIDOR) == 0
     out[:, 10], out[:, 11] = h, bottom
     out[:, 12] = math.sqrt(max(REACH ** 2 - dz ** 2, 0.0))
+    rel = yaw_g - yaw
+    out[:, 13], out[:, 14], out[:, 15], out[:, 16] = np.cos(rel), np.sin(rel), np.cos(2 * rel), np.sin(2 * rel)
+    return out
+
+
+N_SUMMARY = 6
+SUMMARY_TOP = (3, 10)
+
+
+def summarise(p: np.ndarray) -> np.ndarray:
+    """(..., N_SUMMARY) of the base network's probabilities over a ring grid (..., N_GRID), 0
+    where the footprint is not free: the best, the mean of the best 3 and 10, the fractions
+    above 0.5 and 0.2, and -sum log(1 - p) / 10 (how many bases look good, softly). A
+    direction is feasible when some base is, so these are what the head needs of the grid."""
+    s = np.sort(p, axis=-1)
+    return np.stack([s[..., -1], s[..., -SUMMARY_TOP[0]:].mean(-1), s[..., -SUMMARY_TOP[1]:].mean(-1),
+                     (p > 0.5).mean(-1), (p > 0.2).mean(-1),
+                     -np.log1p(-np.minimum(p, 0.999)).sum(-1) / 10], axis=-1).astype(np.float32)
+
+
+def ring_grid(spec, obj: str) -> np.ndarray:
+    """(5, N_GRID, N_CANDIDATE) candidate_features of the fixed grid of each direction's ring
+    (ring_candidates) for box `obj` at its initial pose; all zeros (footprint not free) where
+    the direction has no grasp or no ring. What the base network scores to summarise a
+    direction (nn.Models.ring_summary)."""
+    box = spec.box(obj)
+    env = surroundings(spec, obj)
+    bottom = spec.bottom(box)
+    out = np.zeros((len(DIRECTIONS), N_GRID, N_CANDIDATE), dtype=np.float32)
+    for di, d in enumerate(DIRECTIONS):
+        g = G.make_grasp("t", d, box.size)
+        if g is None:
+            continue
+        tcp = np.array(g.pose[0], dtype=np.float64)
+        tcp[2] += box.size[2] / 2
+        ring = ring_candidates(tcp, bottom, d)
+        if ring is not None:
+            out[di] = candidate_features(ring[0], tcp, bottom, d, env, grasp_yaw(d, box.size))
     return out
 
 
@@ -269,15 +382,17 @@ def candidates_of_samples(base_features: np.ndarray, base_direction: np.ndarray,
     """candidate_features of labelled base samples (labels.py rows: the stored base pose and
     tool point in the target frame, features.base_features columns 0-3 and 14-16)."""
     out = np.zeros((len(base_features), N_CANDIDATE), dtype=np.float32)
-    envs: dict[int, tuple[Surroundings, float]] = {}
+    envs: dict[int, tuple[Surroundings, float, tuple]] = {}
     for t in np.unique(base_target):
         obj = str(targets[t])
-        envs[int(t)] = (surroundings(spec, obj), spec.bottom(spec.box(obj)))
+        box = spec.box(obj)
+        envs[int(t)] = (surroundings(spec, obj), spec.bottom(box), box.size)
     for (t, di), rows in _groups(base_target, base_direction).items():
-        env, bottom = envs[t]
+        env, bottom, size = envs[t]
         bf = base_features[rows]
         bases = np.stack([bf[:, 0], bf[:, 1], np.arctan2(bf[:, 3], bf[:, 2])], axis=1)
-        out[rows] = candidate_features(bases, bf[0, 14:17].astype(np.float64), bottom, DIRECTIONS[di], env)
+        d = DIRECTIONS[di]
+        out[rows] = candidate_features(bases, bf[0, 14:17].astype(np.float64), bottom, d, env, grasp_yaw(d, size))
     return out
 
 

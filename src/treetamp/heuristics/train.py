@@ -14,8 +14,8 @@ import numpy as np
 
 from treetamp.heuristics import features as F
 from treetamp.heuristics.metrics import binary_metrics
-from treetamp.heuristics.nn import EMBED, HEAD_HIDDEN
-from treetamp.heuristics.reach import N_CANDIDATE
+from treetamp.heuristics.nn import EMBED, HEAD_HIDDEN, base_inputs
+from treetamp.heuristics.reach import N_BASE_IN, summarise
 
 
 EMBED_DROPOUT = 0.5
@@ -72,7 +72,7 @@ def build_models():
     class BaseNet(nn.Module):
         def __init__(self) -> None:
             super().__init__()
-            self.l0 = nn.Linear(N_CANDIDATE + 1, 128)
+            self.l0 = nn.Linear(N_BASE_IN + 1, 128)
             self.l1 = nn.Linear(128, 64)
             self.l2 = nn.Linear(64, 1)
 
@@ -82,22 +82,44 @@ def build_models():
     return DirectionNet, BaseNet
 
 
-def augment_targets(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(4T images, 4T scalars, 4T reach features, 4T direction labels): k = 0..3 quarter
-    turns, k-major."""
+def augment_targets(data, summary: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(4T images, 4T scalars, 4T per-direction geometry (reach features, then the ring
+    summary), 4T direction labels): k = 0..3 quarter turns, k-major."""
     imgs = data["images"].astype(np.float32)
+    geom = np.concatenate([data["reach"], summary], axis=2)
     return (np.concatenate([np.rot90(imgs, k, axes=(2, 3)) for k in range(4)]).copy(),
             np.concatenate([F.rotate_scalars(data["scalars"], k) for k in range(4)]),
-            np.concatenate([F.rotate_reach(data["reach"], k) for k in range(4)]),
+            np.concatenate([F.rotate_reach(geom, k) for k in range(4)]),
             np.concatenate([F.rotate_labels(data["direction"], k) for k in range(4)]))
 
 
 def base_rows(data) -> tuple[np.ndarray, np.ndarray]:
-    """Inputs of the base MLP (candidate features, then 1 for a top grasp; before
-    normalisation) and labels. The features are relative to the target and the direction,
-    so the quarter turns add nothing here."""
-    top = (data["base_direction"].astype(int) == 0).astype(np.float32)[:, None]
-    return np.concatenate([data["base_candidate"], top], axis=1), data["base_label"].astype(np.float32)
+    """Inputs of the base MLP (nn.base_inputs, then 1 for a top grasp; before normalisation)
+    and labels. The features are relative to the target and the direction, so the quarter
+    turns add nothing here."""
+    t, d = data["base_target"], data["base_direction"].astype(int)
+    top = (d == 0).astype(np.float32)[:, None]
+    return (np.concatenate([base_inputs(data["base_candidate"], data["reach"][t, d]), top], axis=1),
+            data["base_label"].astype(np.float32))
+
+
+def ring_summary(torch, bnet, b_mean, b_std, grid: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """(T, 5, N_SUMMARY): the trained base network over every target's ring grid, summarised
+    (what nn.Models.summary computes at planning time), in batches of targets."""
+    T = len(grid)
+    out = np.zeros((T, 5, summarise(np.zeros((1, 1))).shape[-1]), np.float32)
+    top = np.zeros((5, 1, 1), np.float32)
+    top[0] = 1.0
+    with torch.no_grad():
+        for i in range(0, T, 64):
+            g = grid[i:i + 64].astype(np.float32)
+            n, _, ng, _ = g.shape
+            ap = np.broadcast_to(reach[i:i + 64, :, None, :], (n, 5, ng, reach.shape[-1]))
+            x = base_inputs(g.reshape(n * 5 * ng, -1), ap.reshape(n * 5 * ng, -1))
+            x = np.concatenate([(x - b_mean) / b_std, np.broadcast_to(top[None], (n, 5, ng, 1)).reshape(-1, 1)], 1)
+            p = torch.sigmoid(bnet(torch.from_numpy(x.astype(np.float32)))).numpy().reshape(n, 5, ng)
+            out[i:i + n] = summarise(p * (g[..., 0] > 0.5))
+    return out
 
 
 def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
@@ -121,21 +143,45 @@ def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
         log(f"  epoch {ep + 1}/{epochs} loss {tot / n:.4f} ({time.perf_counter() - t0:.0f} s)")
 
 
-def train(data_dir, out, epochs_dir: int = 30, epochs_base: int = 10, seed: int = 0, threads: int = 2,
+def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 10, seed: int = 0, threads: int = 2,
           log=print) -> dict:
     torch = _torch()
     from treetamp.heuristics.datagen import load_dataset
 
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
+    # Late in training many weights and activations become denormal floats, which the CPU
+    # handles ~10x slower: epochs took 11 s at first and 70 s at the end without this.
+    torch.set_flush_denormal(True)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    data = load_dataset(data_dir)
+    data = load_dataset(data_dir, grids=True)
     T = len(data["scalars"])
-    imgs4, scal4, reach4, lab4 = augment_targets(data)
-    head4 = np.stack([F.head_inputs(im, sc, rc) for im, sc, rc in zip(imgs4, scal4, reach4)])
-    s_mean, s_std = head4.mean(0), head4.std(0) + 1e-3
+    t_load = time.perf_counter() - t0
+    log(f"loaded {T} targets with their ring grids ({t_load:.0f} s)")
+    # ---- base network on the candidates' exact geometry; first, as the direction head sees
+    # its summary of each ring
+    xb, yb = base_rows(data)
+    b_mean, b_std = xb[:, :-1].mean(0), xb[:, :-1].std(0) + 1e-3
+    xb[:, :-1] = (xb[:, :-1] - b_mean) / b_std
+    xb = xb.astype(np.float32)
     DirectionNet, BaseNet = build_models()
+    bnet = BaseNet()
+    XB, YB = torch.from_numpy(xb), torch.from_numpy(yb)
+    log(f"base network: {len(yb)} samples, {100 * float(yb.mean()):.1f} % feasible")
+    lossb = torch.nn.BCEWithLogitsLoss()
+    _fit(torch, bnet, lambda idx: lossb(bnet(XB[idx]), YB[idx]), len(XB), 512, epochs_base,
+         2e-3, rng, log, t0)
+    bnet.eval()
+    with torch.no_grad():
+        pb = torch.sigmoid(bnet(XB)).numpy()
+    summary = ring_summary(torch, bnet, b_mean, b_std, data["grid"], data["reach"])
+    del data["grid"]
+    t_base = time.perf_counter() - t0
+    # ---- direction network
+    imgs4, scal4, geom4, lab4 = augment_targets(data, summary)
+    head4 = np.stack([F.head_inputs(im, sc, rc) for im, sc, rc in zip(imgs4, scal4, geom4)])
+    s_mean, s_std = head4.mean(0), head4.std(0) + 1e-3
     dnet = DirectionNet()
     X = torch.from_numpy(imgs4)
     S = torch.from_numpy(((head4 - s_mean) / s_std).astype(np.float32))
@@ -152,23 +198,7 @@ def train(data_dir, out, epochs_dir: int = 30, epochs_base: int = 10, seed: int 
     dnet.eval()
     with torch.no_grad():                 # training-set metrics: the unturned views (first T)
         logits = [dnet(X[i:min(i + 512, T)], S[i:min(i + 512, T)]).numpy() for i in range(0, T, 512)]
-    t_dir = time.perf_counter() - t0
-    # ---- base network on the candidates' exact geometry
-    xb, yb = base_rows(data)
-    b_mean, b_std = xb[:, :-1].mean(0), xb[:, :-1].std(0) + 1e-3
-    xb[:, :-1] = (xb[:, :-1] - b_mean) / b_std
-    xb = xb.astype(np.float32)
-    bnet = BaseNet()
-    XB, YB = torch.from_numpy(xb), torch.from_numpy(yb)
-    pos = float(yb.mean())
-    log(f"base network: {len(yb)} samples, {100 * pos:.1f} % feasible")
-    lossb = torch.nn.BCEWithLogitsLoss()
-    _fit(torch, bnet, lambda idx: lossb(bnet(XB[idx]), YB[idx]), len(XB), 512, epochs_base,
-         2e-3, rng, log, t0)
-    bnet.eval()
     elapsed = time.perf_counter() - t0
-    with torch.no_grad():
-        pb = torch.sigmoid(bnet(XB)).numpy()
     pd = 1 / (1 + np.exp(-np.concatenate(logits))) * fits
     train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
                      "base_position": binary_metrics(yb, pb)}
@@ -176,7 +206,8 @@ def train(data_dir, out, epochs_dir: int = 30, epochs_base: int = 10, seed: int 
             "train_data": str(data_dir), "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
             "train_scenes": int(len(data["scenes"])), "train_targets": int(T),
             "train_direction_labels": int(data["direction"].size), "train_base_labels": int(len(yb)),
-            "train_seconds": round(elapsed, 1), "direction_seconds": round(t_dir, 1),
+            "train_seconds": round(elapsed, 1), "load_seconds": round(t_load, 1),
+            "base_seconds": round(t_base - t_load, 1), "direction_seconds": round(elapsed - t_base, 1),
             "epochs": {"direction": epochs_dir, "base": epochs_base}, "torch": torch.__version__,
             "torch_seed": seed, "train_metrics": train_metrics}
     out = Path(out)

@@ -23,7 +23,7 @@ def target_view(scene, target: str | None = None) -> dict:
     try:
         policy = LearnedPolicy(world, PickStreams(world))
         try:
-            images, _, probs, _ = policy.view(obj)
+            images, _, probs = policy.view(obj)[:3]
         finally:
             policy.close()
     finally:

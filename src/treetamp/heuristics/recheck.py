@@ -1,0 +1,94 @@
+"""`treetamp datagen --recheck-zeros MODELS --out DIR`: more labelling where a 0 label is doubtful.
+
+A positive label is certain (a grasp was found); a 0 only says that the sweeps found none. A
+trained model points at the zeros worth a second look and, through its base network, at the
+base poses to try: any grasp found there flips the label, and is right whatever proposed it.
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from treetamp.heuristics import datagen as D
+from treetamp.heuristics import labels as L
+
+PROPOSALS = 20      # ring-grid cells per doubted 0 label that recheck_zeros tries IK from
+
+
+def _grid_poses(spec, obj: str, d: int) -> np.ndarray:
+    """(N_GRID, 3) the base poses of reach.ring_grid's rows for box obj and direction index d."""
+    from treetamp.heuristics import reach as RC
+    from treetamp.streams import grasps as G
+    from treetamp.world.types import DIRECTIONS
+
+    box = spec.box(obj)
+    g = G.make_grasp("t", DIRECTIONS[d], box.size)
+    tcp = np.array(g.pose[0], dtype=np.float64)
+    tcp[2] += box.size[2] / 2
+    return RC.ring_candidates(tcp, spec.bottom(box), DIRECTIONS[d])[0]
+
+
+def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 2, quiet: bool = False,
+                  proposals: int = PROPOSALS) -> dict:
+    """Spend more labelling where a 0 label is doubtful: every 0 label (reason base or IK) that
+    the given models score above `threshold` gets the full dense sweep (all of DENSE_SWEEP,
+    DENSE_IK_TRIES calls per base; once per label), and IK from the `proposals` cells of its
+    ring grid the base network scores best (once per label), in place. The cheap training
+    sweep misses ~2 % of the feasible directions (held-out scenes, full vs 192 x 1 sweep: 6 of
+    290 labels), and even the full sweep misses small feasible patches between its cells;
+    those are the zeros a model doubts. Recorded in each shard ("rechecked",
+    "proposals_checked") and in the manifest."""
+    from treetamp.heuristics import reach as RC
+    from treetamp.heuristics.evaluate import predict
+    from treetamp.heuristics.nn import Models, base_inputs
+
+    path = Path(path)
+    models = Models.load(models_dir)
+    files = [f for f in sorted((path / "shards").glob("*.npz")) if not f.name.endswith(".tmp.npz")]
+    D.add_reach(files)
+    specs = D._specs_of(files)
+    manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
+    jobs = []
+    n_checked = 0
+    for f in files:
+        with np.load(f) as z:
+            data = {k: z[k] for k in ("images", "scalars", "reach", "reason", "base_target", "base_direction",
+                                      "base_candidate", "targets")}
+            direction, reason = z["direction"], z["reason"]
+            # Shards labelled with the full sweep already (held-out sets: the default) skip it.
+            nb = int(z["dense_bases"]) if "dense_bases" in z.files else int(manifest.get("dense_sweep_bases", 0))
+            nt = int(z["dense_ik_tries"]) if "dense_ik_tries" in z.files else int(manifest.get("dense_ik_tries", 0))
+            n_dense = 0 if nb >= len(L.DENSE_SWEEP) and nt >= L.DENSE_IK_TRIES else len(L.DENSE_SWEEP)
+            # a pair is done once both searches ran on it (without proposals: the dense sweep)
+            key = "proposals_checked" if proposals > 0 else "rechecked"
+            done = {(int(t), int(d)) for t, d in z[key]} if key in z.files else set()
+        data["grid"] = D._grids_job((specs[str(f)], [str(t) for t in data["targets"]]))
+        pd, _ = predict(models, data)
+        only = {(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & (pd > threshold)
+                                                            & np.isin(reason, [3, 4])))} - done
+        if not only:
+            continue
+        props = {}
+        if proposals > 0:
+            for t, d in only:
+                g = data["grid"][t, d].astype(np.float32)
+                score = models.base_probs(d, base_inputs(g, np.broadcast_to(data["reach"][t, d], (len(g), RC.N_REACH))))
+                score = score * (g[:, 0] > 0.5)
+                best = [i for i in np.argsort(-score, kind="stable")[:proposals] if score[i] > 0]
+                if best:
+                    props[(t, d)] = _grid_poses(specs[str(f)], str(data["targets"][t]), d)[best]
+        jobs.append((str(f), str(f), n_dense, L.DENSE_IK_TRIES, only, props))
+        n_checked += len(only)
+    t0 = time.perf_counter()
+    _, flipped = D._run_relabel_jobs(jobs, workers, "rechecking zeros", quiet)
+    m = manifest
+    m.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
+                                         "zeros_checked": n_checked, "flipped_to_1": flipped,
+                                         "proposals": proposals,
+                                         "dense_sweep_bases": len(L.DENSE_SWEEP), "dense_ik_tries": L.DENSE_IK_TRIES,
+                                         "elapsed_s": round(time.perf_counter() - t0, 1)})
+    (path / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
+    return m["rechecks"][-1]
