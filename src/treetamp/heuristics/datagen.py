@@ -117,10 +117,11 @@ def _shard_files(path) -> list[Path]:
     return files
 
 
-def load_dataset(path, grids: bool = False) -> dict[str, np.ndarray]:
+def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.ndarray]:
     """All shards of a dataset folder (or one .npz) concatenated; base_target made global.
     grids: also the ring grid of every target ("grid", (T, 5, N_GRID, N_CANDIDATE) float16,
-    reach.ring_grid on the regenerated scene), which the direction head's summary needs."""
+    reach.ring_grid on the regenerated scene), which the direction head's summary needs;
+    computed by `workers` spawned processes (more than 1 needs the caller's main guard)."""
     files = _shard_files(path)
     add_reach(files)
     keys_t = ("images", "scalars", "reach", "direction", "reason")
@@ -142,7 +143,7 @@ def load_dataset(path, grids: bool = False) -> dict[str, np.ndarray]:
     data["scenes"] = np.array([s for s, _ in scenes])
     data["scene_seeds"] = np.array(sorted({s for _, s in scenes}))
     if grids:
-        data["grid"] = dataset_grids(files)
+        data["grid"] = dataset_grids(files, workers)
     return data
 
 
@@ -170,7 +171,7 @@ def _grids_job(args) -> np.ndarray:
     return np.stack([RC.ring_grid(spec, t) for t in targets]).astype(np.float16)
 
 
-def dataset_grids(files, workers: int = 2) -> np.ndarray:
+def dataset_grids(files, workers: int = 1) -> np.ndarray:
     """(T, 5, N_GRID, N_CANDIDATE) float16: reach.ring_grid of every target of the shards, in
     load_dataset's order (pure geometry, ~25 ms per target; spread over `workers`)."""
     from treetamp.heuristics import reach as RC

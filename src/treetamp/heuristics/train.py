@@ -155,7 +155,7 @@ def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 10, seed: int 
     torch.set_flush_denormal(True)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    data = load_dataset(data_dir, grids=True)
+    data = load_dataset(data_dir, grids=True, workers=threads)
     T = len(data["scalars"])
     t_load = time.perf_counter() - t0
     log(f"loaded {T} targets with their ring grids ({t_load:.0f} s)")
