@@ -97,6 +97,23 @@ def test_bases_best_first_and_distinct(world):
     assert tried[0][0] <= min(t[0] for t in tried[1:])
 
 
+def test_straight_drive_check(world):
+    """Robot at (-1.5, 0) facing +x, a 1.0 x 0.8 table at the origin: driving to the near side
+    or round above it is straight, to the far side it is not; the check agrees with the
+    base motion planner's own straight-line test."""
+    from treetamp.streams.pick import BASE_RES, _base_diff
+    from treetamp.world.motion import edge_free
+
+    pol = LearnedPolicy(world, PickStreams(world), models=FakeModels([1, 1, 1, 1, 1]))
+    poses = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.5, 1.0], [-0.70, 0.0, 0.0], [-0.76, 0.0, 0.0]])
+    got = pol.straight_free(poses)
+    assert got.tolist() == [True, False, True, False, True]   # 7 mm from the table edge is free
+    streams = PickStreams(world)
+    free = lambda c: streams.cc.check(tuple(c), world.arm, self_check=False) is None  # noqa: E731
+    start = np.array(world.base)
+    assert [edge_free(start, q, free, _base_diff, BASE_RES) for q in poses] == got.tolist()
+
+
 def test_vectorised_seed_mapping_matches_the_stream(world):
     streams = PickStreams(world)
     pol = LearnedPolicy(world, streams, models=FakeModels([1, 1, 1, 1, 1]))

@@ -7,7 +7,10 @@
   slows the search, it cannot make it incomplete.
 - Base position (continuous): `candidates` uniform seeds from the search's generator, scored
   in one batch by the base network, proposed best first (greedily spread out so that
-  consecutive proposals are not near-copies). The ranked list is cached per (target, grasp).
+  consecutive proposals are not near-copies). A base the robot cannot drive to in a straight
+  line (its footprint swept along the segment, in exact 2-D geometry) has its score
+  multiplied by DETOUR_DISCOUNT: the base motion planner then needs RRT-Connect, 0.2-0.7 s on
+  these scenes, which is most of a solve. The ranked list is cached per (target, grasp).
 
 The view of a target is computed once per target (the scene's boxes at their initial poses:
 the pick skeletons never move another box before a pick) and cached with its predictions:
@@ -25,12 +28,15 @@ import numpy as np
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import tcp_in_target, to_target_frame
 from treetamp.heuristics.nn import Models, base_inputs
-from treetamp.heuristics.reach import candidate_features, grasp_yaw, ring_grid, surroundings, target_reach_features
+from treetamp.heuristics.reach import (candidate_features, floor_rects, grasp_yaw, overlaps, ring_grid,
+                                       surroundings, target_reach_features)
 from treetamp.world.types import DIRECTIONS, StreamFailure
 
 DEFAULT_THRESHOLD = 0.2
 DEFAULT_CANDIDATES = 128
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
+DETOUR_DISCOUNT = 0.5            # score factor for a base not reachable in a straight line
+DRIVE_STEP = 0.05                # m (and 0.1 rad) between swept footprints of a straight drive
 
 
 @functools.lru_cache(maxsize=4)
@@ -165,9 +171,31 @@ class LearnedPolicy:
         reach = self.view(obj)[4]
         return self.models.base_probs(di, base_inputs(feats, np.broadcast_to(reach[di], (len(feats), reach.shape[1]))))
 
+    def straight_free(self, poses: np.ndarray) -> np.ndarray:
+        """(n,) whether the robot can drive from its current base to each world pose (n, 3) in
+        a straight line (x, y and yaw interpolated, as plan-free-motion tries first): the
+        footprint at DRIVE_STEP intervals against the floor-standing rectangles."""
+        rects = self._env.get("__floor__")
+        if rects is None:
+            rects = self._env["__floor__"] = floor_rects(self.world.spec)
+        start = np.asarray(self.world.base, dtype=np.float64)
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        dyaw = (poses[:, 2] - start[2] + math.pi) % (2 * math.pi) - math.pi
+        dist = np.hypot(poses[:, 0] - start[0], poses[:, 1] - start[1])
+        steps = np.maximum(1, np.ceil(np.maximum(dist / DRIVE_STEP, np.abs(dyaw) / 0.1))).astype(int)
+        owner = np.repeat(np.arange(len(poses)), steps + 1)
+        t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in steps])
+        pts = np.stack([start[0] + t * (poses[owner, 0] - start[0]), start[1] + t * (poses[owner, 1] - start[1]),
+                        start[2] + t * dyaw[owner]], axis=1)
+        hit = overlaps(pts, rects)
+        return ~np.bincount(owner, weights=hit, minlength=len(poses)).astype(bool)
+
     def rank_bases(self, obj: str, grasp, rng: np.random.Generator) -> list[np.ndarray]:
         seeds = rng.random((self.candidates, 3))
         score = self.score_bases(obj, grasp, seeds)
+        poses = self.base_seeds_to_poses(obj, grasp, seeds)
+        if poses is not None:
+            score = score * np.where(self.straight_free(poses), 1.0, DETOUR_DISCOUNT)
         order = np.argsort(-score, kind="stable")
         first, later = [], []
         kept = np.empty((len(order), 3))          # the seeds in `first`, for one vector test
