@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from treetamp.heuristics import features as F
+from treetamp.heuristics import approach as AP
 from treetamp.heuristics import reach as RC
 from treetamp.world.generate import generate_scenes
 from treetamp.world.scenario import Box, Obstacle, SceneSpec, Table
@@ -111,13 +112,13 @@ def test_approach_line_behind_the_hand():
     b = RC.target_reach_features(walled, "box0")[:, RC.N_RING:]
     px, nx = 1, 2
     assert np.all(a[0] == 0)                                  # +z: no line behind the hand
-    assert a[px, 0] <= 0.06 and a[nx, 0] == RC.APPROACH_NONE
-    assert np.all(a[px, 1:9] == RC.APPROACH_NONE)
+    assert a[px, 0] <= 0.06 and a[nx, 0] == AP.APPROACH_NONE
+    assert np.all(a[px, 1:9] == AP.APPROACH_NONE)
     # the wall's near face is 0.85 - 0.03 - (0.7 + 0.025 - 0.02) = 0.115 m behind the tool point
     assert 0.06 <= b[px, 1] <= 0.12 and b[px, 2] < b[px, 1]   # the wider corridor meets it first
     assert b[px, 0] == pytest.approx(0.3)                     # the table ends at x = 1.0
     # its top (1.0 m) is 0.24 m above the tool point (box centre, 0.76 m): under the last height
-    assert b[px, 5] == b[px, 1] and b[px, 7] == RC.APPROACH_NONE and b[px, 9] == a[px, 9]
+    assert b[px, 5] == b[px, 1] and b[px, 7] == AP.APPROACH_NONE and b[px, 9] == a[px, 9]
 
 
 def test_ring_grid_and_summary():

@@ -8,7 +8,7 @@ same layouts). Architecture (mirrored exactly by train.py):
 - base network (an MLP): [normalised exact geometry of the candidate (reach.candidate_features:
   free footprint, shoulder-to-tool distance and height, angle off the face normal, reach over
   the table, forearm corridor, the wrist's turn, ...) and of the line behind the hand
-  (reach.approach_features), 1 for a top grasp] -> linear -> ReLU -> linear -> ReLU ->
+  (approach.approach_features), 1 for a top grasp] -> linear -> ReLU -> linear -> ReLU ->
   linear -> 1 logit. No image: the geometry generalises (held-out AUROC 0.99 against 0.96
   for the version-1 network on the CNN embedding and coarse-map features).
 - direction head, shared by the five directions (feature version 3): for direction d,

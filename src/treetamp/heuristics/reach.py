@@ -8,7 +8,7 @@ the direction head also gets the ring itself, scored in exact 2-D geometry: the 
 oriented square) against the footprints of the floor-standing furniture (tables, floor
 obstacles). Nothing here touches the simulator: these are the same rectangles the scene file
 states. Three views of it: the ring summarised per direction (reach_features), the line
-behind the hand along the approach (approach_features), and every pose of the ring's grid one
+behind the hand along the approach (approach.py), and every pose of the ring's grid one
 by one (candidate_features, ring_grid) for the base network to score.
 
 All features are in the target's frame and per direction, so a quarter turn of the scene only
@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from treetamp.heuristics.approach import N_APPROACH, approach_features
 from treetamp.streams import grasps as G
 from treetamp.streams.pick import REACH, RING_MIN, SIDE_SPREAD, YAW_SPREAD   # the stream's ring
 from treetamp.world import robot as R
@@ -31,7 +32,6 @@ N_RADII, N_ANGLES, N_YAWS = 8, 24, 3
 N_GRID = N_RADII * N_ANGLES * N_YAWS
 RADIUS_BANDS = (0.45, 0.6, 0.75)          # m: shoulder-to-tool horizontal distance bands
 N_RING = 20                                # ring features per direction (reach_features)
-N_APPROACH = 10                            # approach-line features per direction
 N_REACH = N_RING + N_APPROACH              # what target_reach_features gives per direction
 # The simulator's base check keeps MARGIN from everything: without it, the poses that hug a
 # table (the best ones) were "free" here and hit the table there.
@@ -219,58 +219,6 @@ def reach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
         out[di, 17] = (low & (over < 0.35)).mean() if any_free else 0.0
         out[di, 18] = tall.mean() if any_free else 0.0
         out[di, 19] = over[low].min() if low.any() else 1.5
-    return out
-
-
-# ---------------------------------------------------------------- behind the hand
-APPROACH_STEPS = np.arange(0.0, 0.62, 0.02)   # m behind the tool point along the face normal
-APPROACH_NONE = 0.7                            # "nothing within the line"
-APPROACH_HEIGHTS = (0.0, 0.05, 0.12, 0.25)     # m above the tool point
-APPROACH_WIDTHS = (0.04, 0.10)                 # m each side of the line
-
-
-def _inside(pts: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
-    """(N,) whether each 2-D point lies in any rectangle grown by `grow`."""
-    if len(rects) == 0:
-        return np.zeros(len(pts), dtype=bool)
-    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))
-    c, s = np.cos(yaw), np.sin(yaw)
-    dx, dy = pts[:, :1] - cx, pts[:, 1:2] - cy
-    return ((np.abs(c * dx + s * dy) <= hx + grow) & (np.abs(-s * dx + c * dy) <= hy + grow)).any(axis=1)
-
-
-def _first(hit: np.ndarray) -> float:
-    return float(APPROACH_STEPS[np.argmax(hit)]) if hit.any() else APPROACH_NONE
-
-
-def approach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
-    """(5, N_APPROACH) per side direction (zeros for +z): what lies behind the hand.
-
-    A side grasp approaches along the face normal 4.5 cm above the support, so the hand, the
-    wrist and the forearm occupy the line behind the tool point, low, whatever the base: the
-    arm's links hit the table top when the table goes on far behind the box, and neighbours
-    behind it at the pre-grasp. The ring features cannot see this (they follow the line from
-    the shoulder), and it was the commonest cause of the direction network's errors.
-    Columns: 0 how far behind the tool point the table goes on; 1-8 distance to the first
-    clutter rising APPROACH_HEIGHTS above the tool point within APPROACH_WIDTHS of the line
-    (heights major); 9 distance to the first floor obstacle within 5 cm of it."""
-    out = np.zeros((len(DIRECTIONS), N_APPROACH), dtype=np.float32)
-    for di, d in enumerate(DIRECTIONS):
-        g = G.make_grasp("t", d, size)
-        if d is Direction.PZ or g is None:
-            continue
-        tcp = np.asarray(g.pose[0], dtype=np.float64)
-        h = bottom + tcp[2] + size[2] / 2
-        n = np.asarray(d.normal[:2], dtype=np.float64)
-        pts = tcp[None, :2] + APPROACH_STEPS[:, None] * n[None]
-        out[di, 0] = _first(~_inside(pts, env.floor[:env.n_tables], 0.0))
-        k = 1
-        for dz in APPROACH_HEIGHTS:
-            rects = env.clutter[env.clutter_top > h + dz]
-            for w in APPROACH_WIDTHS:
-                out[di, k] = _first(_inside(pts, rects, w))
-                k += 1
-        out[di, 9] = _first(_inside(pts, env.floor[env.n_tables:], 0.05))
     return out
 
 

@@ -1,0 +1,61 @@
+"""Approach-line features: what lies behind the hand of a side grasp, per direction.
+
+A side grasp approaches along the face normal 4.5 cm above the support whatever the base, so
+the hand, the wrist and the forearm occupy the line behind the tool point, low: the arm's
+links hit the table top when the table goes on far behind the box, and neighbours behind it
+at the pre-grasp. The ring features (reach.py) follow the line from the shoulder and cannot
+see this; it was the commonest cause of the version-2 direction network's errors. Pure 2-D
+geometry on the rectangles of reach.Surroundings, in the target's frame.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from treetamp.streams import grasps as G
+from treetamp.world.types import DIRECTIONS, Direction
+
+N_APPROACH = 10                                # features per direction
+APPROACH_STEPS = np.arange(0.0, 0.62, 0.02)   # m behind the tool point along the face normal
+APPROACH_NONE = 0.7                            # "nothing within the line"
+APPROACH_HEIGHTS = (0.0, 0.05, 0.12, 0.25)     # m above the tool point
+APPROACH_WIDTHS = (0.04, 0.10)                 # m each side of the line
+
+
+def _inside(pts: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
+    """(N,) whether each 2-D point lies in any rectangle grown by `grow`."""
+    if len(rects) == 0:
+        return np.zeros(len(pts), dtype=bool)
+    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = pts[:, :1] - cx, pts[:, 1:2] - cy
+    return ((np.abs(c * dx + s * dy) <= hx + grow) & (np.abs(-s * dx + c * dy) <= hy + grow)).any(axis=1)
+
+
+def _first(hit: np.ndarray) -> float:
+    return float(APPROACH_STEPS[np.argmax(hit)]) if hit.any() else APPROACH_NONE
+
+
+def approach_features(size, bottom: float, env) -> np.ndarray:
+    """(5, N_APPROACH) per side direction (zeros for +z) for a box of `size` whose bottom is
+    at `bottom`, in surroundings `env` (reach.Surroundings). Columns: 0 how far behind the
+    tool point the table goes on; 1-8 distance to the first clutter rising APPROACH_HEIGHTS
+    above the tool point within APPROACH_WIDTHS of the line (heights major); 9 distance to
+    the first floor obstacle within 5 cm of it."""
+    out = np.zeros((len(DIRECTIONS), N_APPROACH), dtype=np.float32)
+    for di, d in enumerate(DIRECTIONS):
+        g = G.make_grasp("t", d, size)
+        if d is Direction.PZ or g is None:
+            continue
+        tcp = np.asarray(g.pose[0], dtype=np.float64)
+        h = bottom + tcp[2] + size[2] / 2
+        n = np.asarray(d.normal[:2], dtype=np.float64)
+        pts = tcp[None, :2] + APPROACH_STEPS[:, None] * n[None]
+        out[di, 0] = _first(~_inside(pts, env.floor[:env.n_tables], 0.0))
+        k = 1
+        for dz in APPROACH_HEIGHTS:
+            rects = env.clutter[env.clutter_top > h + dz]
+            for w in APPROACH_WIDTHS:
+                out[di, k] = _first(_inside(pts, rects, w))
+                k += 1
+        out[di, 9] = _first(_inside(pts, env.floor[env.n_tables:], 0.05))
+    return out
