@@ -56,6 +56,7 @@ class LearnedPolicy:
         self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
         self._env: dict[str, Any] = {}
+        self._floor: np.ndarray | None = None     # the floor-standing rectangles, for straight_free
 
     # ------------------------------------------------------------ the view of a target
     def view(self, obj: str):
@@ -175,9 +176,9 @@ class LearnedPolicy:
         """(n,) whether the robot can drive from its current base to each world pose (n, 3) in
         a straight line (x, y and yaw interpolated, as plan-free-motion tries first): the
         footprint at DRIVE_STEP intervals against the floor-standing rectangles."""
-        rects = self._env.get("__floor__")
-        if rects is None:
-            rects = self._env["__floor__"] = floor_rects(self.world.spec)
+        if self._floor is None:
+            self._floor = floor_rects(self.world.spec)
+        rects = self._floor
         start = np.asarray(self.world.base, dtype=np.float64)
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         dyaw = (poses[:, 2] - start[2] + math.pi) % (2 * math.pi) - math.pi
