@@ -143,19 +143,22 @@ class Models:
         direction = np.broadcast_to(np.asarray(direction).reshape(-1), (len(feats),))
         return _sigmoid(self.base_logits(direction, feats))
 
-    def summary(self, grid: np.ndarray, reach: np.ndarray) -> np.ndarray:
-        """(N, 5, N_SUMMARY): the base network over each direction's ring grid
-        (reach.ring_grid, (N, 5, N_GRID, N_CANDIDATE)), summarised (reach.summarise); reach
-        (N, 5, N_REACH) gives each direction's approach features."""
-        from treetamp.heuristics.reach import summarise
-
+    def grid_probs(self, grid: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """(N, 5, N_GRID): the base network over each direction's ring grid (reach.ring_grid,
+        (N, 5, N_GRID, N_CANDIDATE)), 0 where the footprint is not free; reach (N, 5, N_REACH)
+        gives each direction's approach features."""
         grid = np.asarray(grid, dtype=np.float32)
         n, nd, ng, _ = grid.shape
         feats = base_inputs(grid.reshape(n * nd * ng, -1), np.broadcast_to(
             np.asarray(reach, np.float32)[:, :, None, :], (n, nd, ng, reach.shape[-1])).reshape(n * nd * ng, -1))
         d = np.broadcast_to(np.arange(nd)[None, :, None], (n, nd, ng)).reshape(-1)
-        p = self.base_probs(d, feats).reshape(n, nd, ng) * (grid[..., 0] > 0.5)
-        return summarise(p)
+        return self.base_probs(d, feats).reshape(n, nd, ng) * (grid[..., 0] > 0.5)
+
+    def summary(self, grid: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """(N, 5, N_SUMMARY): grid_probs summarised (reach.summarise)."""
+        from treetamp.heuristics.reach import summarise
+
+        return summarise(self.grid_probs(grid, reach))
 
 
 def base_inputs(candidate: np.ndarray, reach: np.ndarray) -> np.ndarray:

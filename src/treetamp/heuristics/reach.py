@@ -173,11 +173,9 @@ def reach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
     rects_t, n_tables = env.floor, env.n_tables
     out = np.zeros((len(DIRECTIONS), N_RING), dtype=np.float32)
     for di, d in enumerate(DIRECTIONS):
-        g = G.make_grasp("t", d, size)
-        if g is None:
+        tcp = tool_point(d, size)
+        if tcp is None:
             continue
-        tcp = np.array(g.pose[0], dtype=np.float64)
-        tcp[2] += size[2] / 2                                       # from the box's bottom
         out[di, 9] = bottom + tcp[2]
         ring = ring_candidates(tcp, bottom, d)
         if ring is None:
@@ -304,24 +302,39 @@ def summarise(p: np.ndarray) -> np.ndarray:
                      -np.log1p(-np.minimum(p, 0.999)).sum(-1) / 10], axis=-1).astype(np.float32)
 
 
+def tool_point(d: Direction, size) -> np.ndarray | None:
+    """The tool point of sample-grasp's grasp from direction d on a box of `size`, in the
+    target frame with z measured from the box's bottom; None when the box has no such grasp."""
+    g = G.make_grasp("t", d, size)
+    if g is None:
+        return None
+    tcp = np.array(g.pose[0], dtype=np.float64)
+    tcp[2] += size[2] / 2
+    return tcp
+
+
+def grid_poses(spec, obj: str, d: Direction) -> np.ndarray | None:
+    """(N_GRID, 3) the base poses (target frame) of ring_grid's rows for box obj and
+    direction d; None when the direction has no grasp or no ring."""
+    box = spec.box(obj)
+    tcp = tool_point(d, box.size)
+    ring = None if tcp is None else ring_candidates(tcp, spec.bottom(box), d)
+    return None if ring is None else ring[0]
+
+
 def ring_grid(spec, obj: str) -> np.ndarray:
     """(5, N_GRID, N_CANDIDATE) candidate_features of the fixed grid of each direction's ring
-    (ring_candidates) for box `obj` at its initial pose; all zeros (footprint not free) where
-    the direction has no grasp or no ring. What the base network scores to summarise a
-    direction (nn.Models.ring_summary)."""
+    (grid_poses) for box `obj` at its initial pose; all zeros (footprint not free) where the
+    direction has no grasp or no ring. What the base network scores to summarise a direction
+    (nn.Models.summary)."""
     box = spec.box(obj)
     env = surroundings(spec, obj)
     bottom = spec.bottom(box)
     out = np.zeros((len(DIRECTIONS), N_GRID, N_CANDIDATE), dtype=np.float32)
     for di, d in enumerate(DIRECTIONS):
-        g = G.make_grasp("t", d, box.size)
-        if g is None:
-            continue
-        tcp = np.array(g.pose[0], dtype=np.float64)
-        tcp[2] += box.size[2] / 2
-        ring = ring_candidates(tcp, bottom, d)
-        if ring is not None:
-            out[di] = candidate_features(ring[0], tcp, bottom, d, env, grasp_yaw(d, box.size))
+        poses = grid_poses(spec, obj, d)
+        if poses is not None:
+            out[di] = candidate_features(poses, tool_point(d, box.size), bottom, d, env, grasp_yaw(d, box.size))
     return out
 
 

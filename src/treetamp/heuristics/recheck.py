@@ -18,19 +18,6 @@ from treetamp.heuristics import labels as L
 PROPOSALS = 20      # ring-grid cells per doubted 0 label that recheck_zeros tries IK from
 
 
-def _grid_poses(spec, obj: str, d: int) -> np.ndarray:
-    """(N_GRID, 3) the base poses of reach.ring_grid's rows for box obj and direction index d."""
-    from treetamp.heuristics import reach as RC
-    from treetamp.streams import grasps as G
-    from treetamp.world.types import DIRECTIONS
-
-    box = spec.box(obj)
-    g = G.make_grasp("t", DIRECTIONS[d], box.size)
-    tcp = np.array(g.pose[0], dtype=np.float64)
-    tcp[2] += box.size[2] / 2
-    return RC.ring_candidates(tcp, spec.bottom(box), DIRECTIONS[d])[0]
-
-
 def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 2, quiet: bool = False,
                   proposals: int = PROPOSALS) -> dict:
     """Spend more labelling where a 0 label is doubtful: every 0 label (reason base or IK) that
@@ -43,11 +30,12 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
     "proposals_checked") and in the manifest."""
     from treetamp.heuristics import reach as RC
     from treetamp.heuristics.evaluate import predict
-    from treetamp.heuristics.nn import Models, base_inputs
+    from treetamp.heuristics.nn import Models
+    from treetamp.world.types import DIRECTIONS
 
     path = Path(path)
     models = Models.load(models_dir)
-    files = [f for f in sorted((path / "shards").glob("*.npz")) if not f.name.endswith(".tmp.npz")]
+    files = D._shard_files(path)
     D.add_reach(files)
     specs = D._specs_of(files)
     manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
@@ -73,22 +61,19 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
             continue
         props = {}
         if proposals > 0:
+            scores = models.grid_probs(data["grid"], data["reach"])
             for t, d in only:
-                g = data["grid"][t, d].astype(np.float32)
-                score = models.base_probs(d, base_inputs(g, np.broadcast_to(data["reach"][t, d], (len(g), RC.N_REACH))))
-                score = score * (g[:, 0] > 0.5)
-                best = [i for i in np.argsort(-score, kind="stable")[:proposals] if score[i] > 0]
+                best = [i for i in np.argsort(-scores[t, d], kind="stable")[:proposals] if scores[t, d, i] > 0]
                 if best:
-                    props[(t, d)] = _grid_poses(specs[str(f)], str(data["targets"][t]), d)[best]
+                    props[(t, d)] = RC.grid_poses(specs[str(f)], str(data["targets"][t]), DIRECTIONS[d])[best]
         jobs.append((str(f), str(f), n_dense, L.DENSE_IK_TRIES, only, props))
         n_checked += len(only)
     t0 = time.perf_counter()
     _, flipped = D._run_relabel_jobs(jobs, workers, "rechecking zeros", quiet)
-    m = manifest
-    m.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
+    manifest.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
                                          "zeros_checked": n_checked, "flipped_to_1": flipped,
                                          "proposals": proposals,
                                          "dense_sweep_bases": len(L.DENSE_SWEEP), "dense_ik_tries": L.DENSE_IK_TRIES,
                                          "elapsed_s": round(time.perf_counter() - t0, 1)})
-    (path / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
-    return m["rechecks"][-1]
+    (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return manifest["rechecks"][-1]
