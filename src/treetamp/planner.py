@@ -183,25 +183,45 @@ def _segments(plan) -> list:
 def solve(scene, policy: str = "learned", seed: int = 0, time_limit: float = 60.0, k: int = 10,
           config: SearchConfig | None = None, validate: bool = True, keep_tree: bool = False
           ) -> SolveResult:
-    """Plan a scene end to end: load, skeletons, tree search, replay check.
+    """Plan a scene end to end in a fresh simulator: load, skeletons, tree search, replay check.
 
-    `scene` is a built-in name, a scenario file path, or a SceneSpec.
+    `scene` is a built-in name, a scenario file path, or a SceneSpec. For many problems in
+    one process, `treetamp.session.Session` keeps the simulator and skips the robot's load.
     """
+    from treetamp.world.sim import World
+
+    t0 = time.perf_counter()
+    spec = load_spec(scene)
+    check_policy(policy)
+    world = World(spec)
+    try:
+        return solve_in(world, spec, t0, policy, seed, time_limit, k, config, validate, keep_tree)
+    finally:
+        world.close()
+
+
+def load_spec(scene):
+    from treetamp.world.scenario import load_scenario
+
+    return load_scenario(scene) if isinstance(scene, (str, Path)) else scene
+
+
+def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, time_limit: float = 60.0,
+             k: int = 10, config: SearchConfig | None = None, validate: bool = True,
+             keep_tree: bool = False, check_world=None, renderer=None) -> SolveResult:
+    """The solve of `spec` in a World already holding it; `t0` is when loading began.
+
+    `check_world` (another World, reloaded for the replay) replaces the fresh one the
+    validation would load; `renderer` is the learned policy's shared view renderer."""
     from treetamp.search.mcts import search
     from treetamp.search.export import tree_to_dict
     from treetamp.skeleton.generate import generate_skeletons
     from treetamp.streams.pick import PickStreams
-    from treetamp.world.scenario import load_scenario
-    from treetamp.world.sim import World
 
-    t0 = time.perf_counter()
-    spec = load_scenario(scene) if isinstance(scene, (str, Path)) else scene
-    check_policy(policy)
-    world = World(spec)
     search_policy = None
     try:
         streams = PickStreams(world)
-        search_policy = make_policy(policy, world, streams)
+        search_policy = make_policy(policy, world, streams, renderer=renderer)
         t_load = time.perf_counter()
         domain = load_domain(DATA / "pick_domain.pddl")
         sfile = load_streams(DATA / "pick_stream.pddl", domain)
@@ -220,13 +240,12 @@ def solve(scene, policy: str = "learned", seed: int = 0, time_limit: float = 60.
     finally:
         if search_policy is not None and hasattr(search_policy, "close"):
             search_policy.close()
-        world.close()
     validated, problems = False, []
     segments = _segments(result.plan) if result.solved else []
     if result.solved and validate:
         from treetamp.world.validate import validate_plan
 
-        rep = validate_plan(spec, segments)
+        rep = validate_plan(spec, segments, world=check_world)
         validated, problems = rep.ok, list(rep.problems)
     t_end = time.perf_counter()
     failure: dict[str, dict[str, int]] = {}
@@ -288,12 +307,15 @@ def check_policy(name: str) -> None:
                          "<command line>")
 
 
-def make_policy(name: str, world, streams):
-    """The decision policy; the learned one looks at this world through its own camera."""
+def make_policy(name: str, world, streams, renderer=None):
+    """The decision policy; the learned one looks at this world through its own camera
+    (`renderer`, when a session shares one)."""
     check_policy(name)
     if name == "learned":
         from treetamp.heuristics.policy import LearnedPolicy
 
+        if renderer is not None:
+            return LearnedPolicy(world, streams, renderer=renderer)
         return LearnedPolicy(world, streams)
     from treetamp.search.policies import RandomPolicy
 

@@ -116,6 +116,7 @@ def warm_up() -> None:
     try:
         os.dup2(devnull, 2)
         import treetamp.planner  # noqa: F401
+        import treetamp.session  # noqa: F401
         import treetamp.search.mcts  # noqa: F401
         import treetamp.skeleton.generate  # noqa: F401
         import treetamp.streams.pick  # noqa: F401
@@ -127,13 +128,25 @@ def warm_up() -> None:
         os.close(devnull)
 
 
-def solve_trial(trial: Trial, settings: TrialSettings) -> dict[str, Any]:
-    """The default trial: `planner.solve` on the scene file; time counts from loading the
-    scene to the plan (solve's time_s.total: load, skeletons and search, no replay check)."""
-    from treetamp.planner import solve
+_SESSION = None
 
-    r = solve(trial.path, policy=trial.policy, seed=trial.seed, time_limit=settings.time_limit,
-              k=settings.k)
+
+def _session():
+    """One planning session per worker process: scenes after the first reuse its simulator."""
+    global _SESSION
+    if _SESSION is None:
+        from treetamp.session import Session
+
+        _SESSION = Session()
+    return _SESSION
+
+
+def solve_trial(trial: Trial, settings: TrialSettings) -> dict[str, Any]:
+    """The default trial: a solve of the scene file in this worker's session; time counts
+    from loading the scene to the plan (time_s.total: load, skeletons and search, no replay
+    check). Same plan as a fresh `planner.solve`."""
+    r = _session().solve(trial.path, policy=trial.policy, seed=trial.seed,
+                         time_limit=settings.time_limit, k=settings.k)
     t, st = r.time_s, r.stats
     return {
         "solved": r.solved, "validated": r.validated,

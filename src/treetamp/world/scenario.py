@@ -96,6 +96,10 @@ class SceneSpec:
 
 # ---------------------------------------------------------------- reading nodes
 
+# libyaml's composer gives the same node tree with the same marks in a tenth of the time
+# (0.3 ms against 3.5 ms for a cluttered scene): part of every solve's load.
+_COMPOSER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 class _Reader:
     def __init__(self, file: str) -> None:
         self.file = file
@@ -169,7 +173,7 @@ def parse_scene(text: str, file: str = "<input>"
     explicit bottom heights given as [x, y, z, yaw] poses, keyed by ("boxes", i)."""
     r = _Reader(file)
     try:
-        root = yaml.compose(text)
+        root = yaml.compose(text, Loader=_COMPOSER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         msg = f"not valid YAML: {getattr(exc, 'problem', None) or exc}"

@@ -84,33 +84,47 @@ def _chain(urdf: str) -> tuple[str, ArmChain]:
 
 class World(BulletClient):
     def __init__(self, spec: SceneSpec, visual_robot: bool = False) -> None:
-        self.spec = spec
         self.connect()
-        self.counters = Counters()
-        self.bodies: dict[str, int] = {}
-        self.kinds: dict[str, str] = {}
-        self.names: dict[int, str] = {}
-        self.sizes: dict[str, tuple[float, float, float]] = {}
-        self._snapshots: dict[int, _Snapshot] = {}
-        self._next_token = 0
-        self._build_scene()
         urdf = R.robot_urdf_path(visual_robot)
         self.robot = p.loadURDF(urdf, useFixedBase=True, physicsClientId=self.cid)
         self.model = R.robot_model(p, self.robot, urdf, self.cid)
         self.urdf_text, self.chain = _chain(urdf)
         self.ik = ArmIK(self.chain, self.model.lower, self.model.upper)
-        self.base: tuple[float, float, float] = tuple(spec.robot_base)
-        self.arm: tuple[float, ...] = R.TUCKED
-        self.fingers = R.FINGER_OPEN
-        self.held: tuple[str, Grasp] | None = None
-        self.box_poses: dict[str, tuple[float, float, float, float]] = {
-            b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
         # A free-floating hand for cheap grasp checks, parked far below the floor.
         self.probe = p.loadURDF(R.gripper_urdf_path(), basePosition=PROBE_PARK, useFixedBase=True,
                                 physicsClientId=self.cid)
         for j in range(p.getNumJoints(self.probe, physicsClientId=self.cid)):
             if p.getJointInfo(self.probe, j, physicsClientId=self.cid)[2] == p.JOINT_PRISMATIC:
                 p.resetJointState(self.probe, j, R.FINGER_OPEN, physicsClientId=self.cid)
+        self.bodies: dict[str, int] = {}
+        self._load(spec)
+
+    def reload(self, spec: SceneSpec) -> None:
+        """Switch to another scene in the same client: the robot and the probe stay loaded
+        (loading them is most of a fresh World's ~25 ms), the scene's bodies are rebuilt and
+        every piece of state starts afresh, as in a new World."""
+        # Collision shapes stay: PyBullet refuses to free a shape a removed body used
+        # (a few hundred bytes a box, measured harmless over thousands of reloads).
+        for body in self.bodies.values():
+            p.removeBody(body, physicsClientId=self.cid)
+        self._load(spec)
+
+    def _load(self, spec: SceneSpec) -> None:
+        self.spec = spec
+        self.counters = Counters()
+        self.bodies = {}
+        self.kinds: dict[str, str] = {}
+        self.names: dict[int, str] = {}
+        self.sizes: dict[str, tuple[float, float, float]] = {}
+        self._snapshots: dict[int, _Snapshot] = {}
+        self._next_token = 0
+        self._build_scene()
+        self.base: tuple[float, float, float] = tuple(spec.robot_base)
+        self.arm: tuple[float, ...] = R.TUCKED
+        self.fingers = R.FINGER_OPEN
+        self.held: tuple[str, Grasp] | None = None
+        self.box_poses: dict[str, tuple[float, float, float, float]] = {
+            b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
         self.sync()
         self.collision = CollisionChecker(self)
 
@@ -143,11 +157,13 @@ class World(BulletClient):
         """Put the simulated robot at a configuration (scratch: the logical state is unchanged)."""
         x, y, yaw = base
         p.resetBasePositionAndOrientation(self.robot, (x, y, 0.0), yaw_quat(yaw), physicsClientId=self.cid)
-        for j, v in zip(self.model.arm_joints, arm):
-            p.resetJointState(self.robot, j, v, physicsClientId=self.cid)
+        # All joints in one call: every reset call redoes the forward kinematics and the
+        # world boxes of all links (~6 us), so nine resetJointState calls cost ~45 us.
+        joints, values = self.model.arm_joints, [[float(v)] for v in arm]
         if fingers is not None:
-            for j in self.model.finger_joints:
-                p.resetJointState(self.robot, j, fingers, physicsClientId=self.cid)
+            joints = joints + self.model.finger_joints
+            values += [[float(fingers)], [float(fingers)]]
+        p.resetJointStatesMultiDof(self.robot, joints, values, physicsClientId=self.cid)
 
     def tcp_matrix(self, base, arm) -> np.ndarray:
         """World pose of the tool point, from the numpy chain (no simulator call)."""

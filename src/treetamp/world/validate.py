@@ -51,7 +51,12 @@ def _next_target(segments, i: int) -> str | None:
     return None
 
 
-def validate_plan(spec: SceneSpec, segments) -> ValidationReport:
+def validate_plan(spec: SceneSpec, segments, world: World | None = None) -> ValidationReport:
+    """Replay in a fresh scene: a new World, or `world` (never the one that planned)
+    reloaded with the scene, as a planning session does to skip the robot's load."""
+    if world is not None:
+        world.reload(spec)
+        return _replay(world, spec, list(segments))
     world = World(spec)
     try:
         return _replay(world, spec, list(segments))
