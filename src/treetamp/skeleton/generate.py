@@ -3,17 +3,17 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from dataclasses import dataclass, field
-
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 from treetamp.lang.ast import (And, Atom, Domain, Not, Problem, StreamFile, When, subeffects,
                                subformulas)
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
 from treetamp.skeleton.instantiate import instantiate, optimistic_problem
-from treetamp.skeleton.kstar import top_k
+from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, top_k
 from treetamp.skeleton.plans import Rejected, SkeletonBuilder
 from treetamp.skeleton.types import Skeleton
+
+PROBLEM_NAME = "treetamp-skeletons"
 
 
 @dataclass
@@ -41,11 +41,14 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     names = NameMap()
     constants = {t.name: v for t, v in problem.numeric_init if not t.args}
     guarded, oproblem = guard_goal(domain, optimistic_problem(problem, opt))
+    # The planner never sees a problem's name (output.sas has none): one fixed name lets the
+    # scenes of a family that pose the same problem share plancache entries.
+    oproblem = replace(oproblem, name=PROBLEM_NAME)
     dom_text = domain_to_pddl(guarded, names, constants)
     prob_text = problem_to_pddl(oproblem, guarded, names)
     report = SkeletonReport([], instances=len(opt.instances), levels=opt.levels)
     ask = max(k, 1)
-    heuristic = "blind()" if needs_blind(domain) else "lmcut(transform=undo_to_origin())"
+    heuristic = "blind()" if needs_blind(domain) else DEFAULT_HEURISTIC
     while True:
         result = top_k(dom_text, prob_text, ask, heuristic=heuristic,
                        timeout_s=max(1.0, timeout_s - (time.perf_counter() - start)))
