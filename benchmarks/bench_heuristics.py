@@ -3,6 +3,14 @@
 Run: .venv/bin/python benchmarks/bench_heuristics.py [--families open blocked] [--count 20]
      [--seed 0] [--time-limit 60] [--json FILE]
      .venv/bin/python benchmarks/bench_heuristics.py --timing     # features / decision costs
+     .venv/bin/python benchmarks/bench_heuristics.py --first --old /work/baseline/src [--count 5]
+         # the first decision per target, its parts, this checkout against an older one
+
+--first: two worker processes, this checkout and (with --old) the code under that src
+folder, are handed the same generated scenes (every family) one after the other, so both see
+the same machine load; each times LearnedPolicy.view on box0 in a fresh policy (the real
+first decision) and then its parts one by one, and returns every box's direction
+probabilities and base rankings, which are compared: the printed medians sit side by side.
 
 Scenes: generate_scenes(family, count, seed), solve seed = scene index, both policies on the
 same scene one after the other. Prints per family the success rates, median times and the
@@ -12,8 +20,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
+import sys
 import time
+
+FAMILIES = ("open", "blocked", "cluttered", "unreachable")
+PARTS = ("total", "renderer", "render", "reach", "grid", "summary", "hand", "cnn")
 
 
 def timing() -> None:
@@ -65,6 +79,141 @@ def timing() -> None:
             pol.close()
 
 
+def _parts(spec, w, s, pol) -> dict:
+    """Seconds of each part of a first decision on box0, as the code at hand does it."""
+    import numpy as np
+
+    from treetamp.heuristics import features as F
+    from treetamp.heuristics import reach as RC
+    from treetamp.world.types import StreamFailure
+
+    t: dict[str, float] = {}
+    obj, m = "box0", pol.models
+    t0 = time.perf_counter()
+    if hasattr(F, "shared_renderer"):             # this checkout: the process's renderer, reloaded
+        r = F.shared_renderer()
+        r.reload(spec)
+    else:                                         # before: a new client per policy
+        r = F.SceneRenderer(spec)
+    t1 = time.perf_counter()
+    img = r.height_maps(obj)
+    t2 = time.perf_counter()
+    t["renderer"], t["render"] = t1 - t0, t2 - t1
+    if not hasattr(F, "shared_renderer"):
+        r.close()
+    try:
+        from treetamp.heuristics import oneview
+    except ImportError:
+        oneview = None
+    if oneview is not None:                       # one pass: reported under "reach", grid 0
+        oneview.grasp_geometry.cache_clear()      # a new scene's box sizes are new
+        t0 = time.perf_counter()
+        reach, grid = oneview.view_geometry(spec, obj, RC.surroundings(spec, obj))
+        t["reach"], t["grid"] = time.perf_counter() - t0, 0.0
+    else:
+        t0 = time.perf_counter()
+        reach = RC.target_reach_features(spec, obj)
+        t1 = time.perf_counter()
+        grid = RC.ring_grid(spec, obj)
+        t["reach"], t["grid"] = t1 - t0, time.perf_counter() - t1
+    t0 = time.perf_counter()
+    summary = m.summary(grid[None], reach[None])
+    t1 = time.perf_counter()
+    hand = np.array([[not isinstance(s.grasp(obj, d), StreamFailure) for d in _dirs()]])
+    t2 = time.perf_counter()
+    sc = F.target_scalars(w.sizes[obj], spec.bottom(spec.box(obj)))
+    m.direction_probs(img[None], sc[None], reach[None], summary, hand)
+    t["summary"], t["hand"], t["cnn"] = t1 - t0, t2 - t1, time.perf_counter() - t2
+    return t
+
+
+def _dirs():
+    from treetamp.world.types import DIRECTIONS
+
+    return DIRECTIONS
+
+
+def first_worker() -> None:
+    """Reads `family seed index` lines, answers one JSON line each (see --first)."""
+    import numpy as np
+
+    from treetamp.heuristics.policy import LearnedPolicy
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.generate import generate_scenes
+    from treetamp.world.sim import World
+
+    for line in sys.stdin:
+        fam, seed, i = line.split()
+        spec = generate_scenes(fam, int(i) + 1, int(seed))[int(i)]
+        with World(spec) as w:
+            s = PickStreams(w)
+            pol = LearnedPolicy(w, s)
+            t0 = time.perf_counter()
+            pol.view("box0")
+            total = time.perf_counter() - t0
+            parts = _parts(spec, w, s, pol)
+            parts["total"] = total
+            probs, ranks = {}, {}
+            for b in spec.boxes:
+                probs[b.name] = [float(x) for x in pol.view(b.name)[2]]
+                for d in _dirs():
+                    g = s.grasp(b.name, d)
+                    if hasattr(g, "direction"):
+                        ranked = pol.rank_bases(b.name, g, np.random.default_rng(7))
+                        ranks[f"{b.name} {d}"] = np.asarray(ranked).round(12).tolist()
+            pol.close()
+        print(json.dumps({"scene": spec.name, "t": parts, "probs": probs, "ranks": ranks}), flush=True)
+
+
+def first(args) -> None:
+    here = os.path.abspath(__file__)
+    src = os.path.join(os.path.dirname(os.path.dirname(here)), "src")
+    sides = {"new": src} | ({"old": args.old} if args.old else {})
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    procs = {k: subprocess.Popen([sys.executable, here, "--first-worker"], stdin=subprocess.PIPE,
+                                 stdout=subprocess.PIPE, text=True, env=dict(env, PYTHONPATH=v))
+             for k, v in sides.items()}
+
+    def ask(k, msg):
+        procs[k].stdin.write(msg + "\n")
+        procs[k].stdin.flush()
+        return json.loads(procs[k].stdout.readline())
+
+    for k in procs:                               # warm-up: imports, model load, first client
+        ask(k, f"open {args.seed + 99} 0")
+    times = {k: {f: {p: [] for p in PARTS} for f in args.families} for k in procs}
+    worst, rank_diff, n_probs, n_ranks = 0.0, 0, 0, 0
+    for fam in args.families:
+        for i in range(args.count):
+            got = {}
+            for k in (list(procs) if i % 2 == 0 else list(procs)[::-1]):    # alternate who goes first
+                got[k] = ask(k, f"{fam} {args.seed} {i}")
+                for p in PARTS:
+                    times[k][fam][p].append(1000 * got[k]["t"][p])
+            if "old" in got:
+                a, b = got["old"], got["new"]
+                for box, pa in a["probs"].items():
+                    worst = max(worst, max(abs(x - y) for x, y in zip(pa, b["probs"][box])))
+                    n_probs += 1
+                rank_diff += sum(a["ranks"][key] != b["ranks"].get(key) for key in a["ranks"])
+                rank_diff += len(set(b["ranks"]) - set(a["ranks"]))
+                n_ranks += len(a["ranks"])
+    for p in procs.values():
+        p.stdin.close()
+        p.wait()
+    print(f"first decision on box0, median ms over {args.count} scenes per family (seed {args.seed}); "
+          f"'reach' of the new code is reach + approach + ring grid in one pass")
+    print(f"{'family':12s} {'part':9s} " + " ".join(f"{k:>8s}" for k in procs))
+    for fam in args.families:
+        for p in PARTS:
+            print(f"{fam:12s} {p:9s} " + " ".join(f"{statistics.median(times[k][fam][p]):8.2f}" for k in procs))
+    allt = {k: [x for f in args.families for x in times[k][f]["total"]] for k in procs}
+    print("all families total: " + ", ".join(f"{k} {statistics.median(v):.2f} ms" for k, v in allt.items()))
+    if "old" in procs:
+        print(f"exactness: {n_probs} targets, max |direction probability old - new| = {worst:.3g}; "
+              f"{n_ranks} base rankings (128 candidates, rng seed 7), {rank_diff} differ")
+
+
 def _step(stream, inputs, outputs):
     from treetamp.skeleton.types import StreamStep
 
@@ -79,7 +228,18 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--json", default=None)
     ap.add_argument("--timing", action="store_true")
+    ap.add_argument("--first", action="store_true", help="first-decision cost per part (module docstring)")
+    ap.add_argument("--old", default=None, help="with --first: an older checkout's src folder to compare")
+    ap.add_argument("--first-worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.first_worker:
+        first_worker()
+        return
+    if args.first:
+        args.families = list(FAMILIES) if args.families == ["open", "blocked"] else args.families
+        args.count = 5 if args.count == 20 else args.count
+        first(args)
+        return
     if args.timing:
         timing()
         return

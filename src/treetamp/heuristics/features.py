@@ -23,6 +23,7 @@ permute as +x -> +y -> -x -> -y -> +x (`rotate_direction_index`).
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import treetamp.world  # noqa: F401,I001  (first: it imports pybullet without its banner)
@@ -81,17 +82,37 @@ def _perspective(fov_deg: float, near: float, far: float) -> list[float]:
 
 
 class SceneRenderer(BulletClient):
-    """A robot-free copy of a scene's geometry in its own pybullet client, for height maps."""
+    """A robot-free copy of a scene's geometry in its own pybullet client, for height maps.
 
-    def __init__(self, spec) -> None:
+    One client can serve scene after scene: `reload(spec)` swaps the bodies (~1 ms for a
+    cluttered scene, against ~2-20 ms for a new client on a loaded machine) and renders what
+    a fresh renderer of `spec` renders, pixel for pixel (tests/test_heuristics_oneview.py).
+    The bodies have no collision shape (nothing here collides) and share one visual shape
+    per box size: PyBullet never frees a visual shape, so reuse also bounds the memory."""
+
+    def __init__(self, spec=None) -> None:
         self.connect()
+        self.spec = None
         self.bodies: dict[str, int] = {}
         self.sizes: dict[str, tuple[float, float, float]] = {}
         self.bottoms: dict[str, float] = {}
+        self.poses: dict[str, tuple[float, float, float, float]] = {}
+        self.loads = 0
+        self._shapes: dict[tuple[float, ...], int] = {}
         near, far = CAMERA_DISTANCE - DEPTH_ABOVE, CAMERA_DISTANCE + DEPTH_BELOW
         self._near, self._far = near, far
         self._proj = {w: _perspective(2 * math.degrees(math.atan(w / 2 / CAMERA_DISTANCE)), near, far)
                       for w in (FINE_WINDOW, COARSE_WINDOW)}
+        if spec is not None:
+            self.reload(spec)
+
+    def reload(self, spec) -> None:
+        """Hold scene `spec` instead of the current one (as World.reload)."""
+        for body in self.bodies.values():
+            p.removeBody(body, physicsClientId=self.cid)
+        self.spec = spec
+        self.loads += 1
+        self.bodies, self.sizes, self.bottoms = {}, {}, {}
         for t in spec.tables:
             self._add(t.name, t.size, (t.center[0], t.center[1], t.size[2] / 2), 0.0)
         for o in spec.obstacles:
@@ -101,14 +122,19 @@ class SceneRenderer(BulletClient):
             z = spec.bottom(b)
             self._add(b.name, b.size, (b.pose[0], b.pose[1], z + b.size[2] / 2), b.pose[2])
             self.bottoms[b.name] = z
-        self.poses: dict[str, tuple[float, float, float, float]] = {
-            b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
+        self.poses = {b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
+
+    def show(self, spec) -> None:
+        """Make sure the renderer holds `spec` (the same object): reload only on a change."""
+        if self.spec is not spec:
+            self.reload(spec)
 
     def _add(self, name, size, center, yaw) -> None:
-        half = [s / 2 for s in size]
-        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.cid)
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.cid)
-        self.bodies[name] = p.createMultiBody(0, col, vis, basePosition=center,
+        half = tuple(s / 2 for s in size)
+        vis = self._shapes.get(half)
+        if vis is None:
+            vis = self._shapes[half] = p.createVisualShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.cid)
+        self.bodies[name] = p.createMultiBody(0, -1, vis, basePosition=center,
                                               baseOrientation=(0, 0, math.sin(yaw / 2), math.cos(yaw / 2)),
                                               physicsClientId=self.cid)
         self.sizes[name] = tuple(size)
@@ -145,6 +171,24 @@ class SceneRenderer(BulletClient):
             out[c] = np.clip(h[::-1, ::-1], -HEIGHT_CLIP, HEIGHT_CLIP)
         return out
 
+
+
+# PyBullet keeps what a removed body leaves behind: the shared renderer is replaced after
+# this many scenes (as session.RELOADS_PER_CLIENT), one new client (~2-20 ms) per 250 problems.
+RELOADS_PER_CLIENT = 250
+_SHARED: dict[int, SceneRenderer] = {}
+
+
+def shared_renderer() -> SceneRenderer:
+    """This process's SceneRenderer, for policies not given one (keyed by process id: a
+    forked worker must not draw in its parent's client)."""
+    pid = os.getpid()
+    r = _SHARED.get(pid)
+    if r is None or r.cid < 0 or r.loads >= RELOADS_PER_CLIENT:
+        if r is not None:
+            r.close()
+        r = _SHARED[pid] = SceneRenderer()
+    return r
 
 
 def target_scalars(size, bottom: float) -> np.ndarray:

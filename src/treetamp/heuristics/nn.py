@@ -149,10 +149,15 @@ class Models:
         gives each direction's approach features."""
         grid = np.asarray(grid, dtype=np.float32)
         n, nd, ng, _ = grid.shape
-        feats = base_inputs(grid.reshape(n * nd * ng, -1), np.broadcast_to(
-            np.asarray(reach, np.float32)[:, :, None, :], (n, nd, ng, reach.shape[-1])).reshape(n * nd * ng, -1))
-        d = np.broadcast_to(np.arange(nd)[None, :, None], (n, nd, ng)).reshape(-1)
-        return self.base_probs(d, feats).reshape(n, nd, ng) * (grid[..., 0] > 0.5)
+        # Only the free poses go through the network (about half; the others are 0 anyway).
+        # A matrix product's rows do not depend on each other, but BLAS may round a row's last
+        # bit differently for another row count: equal to ~1e-8, not bit for bit.
+        t, di, gi = np.nonzero(grid[..., 0] > 0.5)
+        out = np.zeros((n, nd, ng), dtype=np.float32)
+        if len(t):
+            reach = np.asarray(reach, np.float32)
+            out[t, di, gi] = self.base_probs(di, base_inputs(grid[t, di, gi], reach[t, di]))
+        return out
 
     def summary(self, grid: np.ndarray, reach: np.ndarray) -> np.ndarray:
         """(N, 5, N_SUMMARY): grid_probs summarised (reach.summarise)."""

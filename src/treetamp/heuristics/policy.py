@@ -15,7 +15,11 @@
 The view of a target is computed once per target (the scene's boxes at their initial poses:
 the pick skeletons never move another box before a pick) and cached with its predictions:
 the two height maps, the reach and approach features, the base network's summary of each
-direction's ring grid, and the hand probes.
+direction's ring grid, and the hand probes. The maps come from a SceneRenderer that outlives
+the policy (the caller's `renderer`, else one per process, features.shared_renderer): a new
+pybullet client per problem was a third of the first decision's cost; a reload is ~1 ms.
+The reach features and the ring grid come from oneview.view_geometry, equal to the
+reference functions of reach.py in one pass.
 """
 from __future__ import annotations
 
@@ -28,8 +32,8 @@ import numpy as np
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import tcp_in_target, to_target_frame
 from treetamp.heuristics.nn import Models, base_inputs
-from treetamp.heuristics.reach import (candidate_features, floor_rects, grasp_yaw, overlaps, ring_grid,
-                                       surroundings, target_reach_features)
+from treetamp.heuristics.oneview import view_geometry
+from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
 from treetamp.world.types import DIRECTIONS, StreamFailure
 
 DEFAULT_THRESHOLD = 0.2
@@ -48,11 +52,14 @@ class LearnedPolicy:
     name = "learned"
 
     def __init__(self, world, streams, models: Models | None = None, threshold: float = DEFAULT_THRESHOLD,
-                 candidates: int = DEFAULT_CANDIDATES) -> None:
+                 candidates: int = DEFAULT_CANDIDATES, renderer: F.SceneRenderer | None = None) -> None:
+        """`renderer`: a SceneRenderer to draw the maps with (a planning session's, reused
+        across its problems; the policy switches it to this world's scene when it first
+        needs it and never closes it); None uses the process's shared one."""
         self.world, self.streams = world, streams
         self.models = models if models is not None else default_models()
         self.threshold, self.candidates = threshold, candidates
-        self._renderer: F.SceneRenderer | None = None
+        self._renderer = renderer
         self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
         self._env: dict[str, Any] = {}
@@ -64,14 +71,15 @@ class LearnedPolicy:
         cached."""
         v = self._views.get(obj)
         if v is None:
-            if self._renderer is None:
-                self._renderer = F.SceneRenderer(self.world.spec)
+            spec = self.world.spec
+            renderer = self._renderer if self._renderer is not None else F.shared_renderer()
+            renderer.show(spec)
             size = self.world.sizes[obj]
-            bottom = self.world.spec.bottom(self.world.spec.box(obj))
-            img = self._renderer.height_maps(obj)
+            bottom = spec.bottom(spec.box(obj))
+            img = renderer.height_maps(obj)
             sc = F.target_scalars(size, bottom)
-            reach = target_reach_features(self.world.spec, obj)
-            summary = self.models.summary(ring_grid(self.world.spec, obj)[None], reach[None])
+            reach, grid = view_geometry(spec, obj, self._surroundings(obj))
+            summary = self.models.summary(grid[None], reach[None])
             # The hand probe (sample-grasp) is deterministic and cheap, and the search runs it
             # next anyway: directions it rules out are certain failures, not predictions.
             hand = np.array([[not isinstance(self.streams.grasp(obj, d), StreamFailure) for d in DIRECTIONS]])
@@ -83,9 +91,14 @@ class LearnedPolicy:
         return {str(d): float(p) for d, p in zip(DIRECTIONS, self.view(obj)[2])}
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        """Nothing to free: the renderer is the caller's or the process's (kept for callers
+        that close policies)."""
+
+    def _surroundings(self, obj: str):
+        env = self._env.get(obj)
+        if env is None:
+            env = self._env[obj] = surroundings(self.world.spec, obj)
+        return env
 
     # ------------------------------------------------------------ the Policy protocol
     def propose(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
@@ -161,9 +174,7 @@ class LearnedPolicy:
         poses = self.base_seeds_to_poses(obj, grasp, seeds)
         if poses is None:
             return np.zeros(len(seeds))
-        env = self._env.get(obj)
-        if env is None:
-            env = self._env[obj] = surroundings(self.world.spec, obj)
+        env = self._surroundings(obj)
         box = self.world.spec.box(obj)
         d = grasp.direction
         feats = candidate_features(to_target_frame(self.world, obj, poses), tcp_in_target(self.world, obj, grasp),
