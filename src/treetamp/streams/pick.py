@@ -16,6 +16,7 @@ import pybullet as p
 
 from treetamp.streams import grasps as G
 from treetamp.world import robot as R
+from treetamp.world.floor import plan_base_path
 from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut
 from treetamp.world.sim import World, base_matrix, pose_matrix
 from treetamp.world.types import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
@@ -183,7 +184,9 @@ class PickStreams:
     @_stream("plan-free-motion")
     def plan_free_motion(self, q_from: BaseConf, q_to: BaseConf, rng: np.random.Generator
                          ) -> BaseTraj | StreamFailure:
-        """Base path on the floor with the arm as it is (tucked): straight if free, else RRT-Connect."""
+        """Base path on the floor with the arm as it is (tucked): straight if free, else the
+        exact planar path (world/planar.py), either checked once in the simulator point by
+        point; RRT-Connect where the plane has no answer or the simulator disagrees."""
         arm = self.world.arm
         for label, q in (("start", q_from), ("goal", q_to)):
             hit = self.cc.check(q.as_tuple(), arm, self_check=False)
@@ -191,9 +194,8 @@ class PickStreams:
                 return StreamFailure("plan-free-motion", "base-collision", f"{label} {q} hits {hit}")
         a, b = np.array(q_from.as_tuple()), np.array(q_to.as_tuple())
         free = lambda c: self.cc.check(tuple(c), arm, self_check=False) is None   # noqa: E731
-        if edge_free(a, b, free, _base_diff, BASE_RES):
-            path = [a, b]
-        else:
+        path = plan_base_path(self.world, a, b, arm, free, _base_diff, BASE_RES)
+        if path is None:
             lo, hi = self._scene_bounds(q_from, q_to)
             path = rrt_connect(a, b, lambda: rng.uniform(lo, hi), free, _base_diff, BASE_RES,
                                step_size=10.0, rng=rng, max_iterations=600)

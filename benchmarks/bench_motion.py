@@ -1,0 +1,255 @@
+"""Base and arm motion costs, old code beside new, interleaved (issue 14 items 1 and 2).
+
+    .venv/bin/python benchmarks/bench_motion.py --old /work/baseline/src [--scenes 4] [--seed 7]
+
+Two worker processes run the streams, one per source tree (PYTHONPATH set to --old and
+to this checkout's src); the parent sends them the same queries one by one, alternating
+which goes first, so machine load hits both alike. Printed: medians per family, old and
+new side by side.
+
+- base: plan-free-motion between two free bases on opposite sides of the (first) table,
+  random yaws; the whole stream call, the final simulator check included. Each new path is
+  replayed by world/validate's own densify-and-check (margin 0) and counted if it hits.
+- arm: for each grasp direction a base from sample-base-position with IK there, then
+  plan-arm-motion from the tucked arm; how often the straight line to the pre-grasp fails
+  (RRT-Connect needed), the cost with and without it, and RRT failures.
+- ompl (new worker, when `ompl` imports): OMPL's SE(2) RRT-Connect + path simplification
+  with the same exact footprint check per state (world/planar.footprint_hits), then the same
+  final simulator check, on the same base queries.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+FAMILIES = ("open", "blocked", "cluttered")
+
+
+# ---------------------------------------------------------------- worker side
+def _queries(family: str, n_scenes: int, seed: int, per_scene: int):
+    """Base query pairs: deterministic, the same in both workers (same generator code)."""
+    import numpy as np
+    from treetamp.world.generate import generate_scenes
+    from treetamp.world.sim import World
+    out = []
+    for si, spec in enumerate(generate_scenes(family, n_scenes, seed)):
+        w = World(spec)
+        rng = np.random.default_rng([seed, si])
+        t = spec.tables[0]
+        hx, hy = t.size[0] / 2, t.size[1] / 2
+        got, tries = 0, 0
+        while got < per_scene and tries < 200:
+            tries += 1
+            axis = int(rng.integers(2))
+            h, o = (hx, hy) if axis == 0 else (hy, hx)
+            ends = []
+            for sign in (-1, 1):
+                d, off = rng.uniform(0.27, 0.7), rng.uniform(-0.8, 0.8) * o
+                c = (t.center[0] + sign * (h + d), t.center[1] + off) if axis == 0 else \
+                    (t.center[0] + off, t.center[1] + sign * (h + d))
+                ends.append((round(c[0], 4), round(c[1], 4), round(float(rng.uniform(-math.pi, math.pi)), 4)))
+            if any(w.collision.base_check(e) for e in ends):
+                continue
+            out.append((si, ends[0], ends[1]))
+            got += 1
+        w.close()
+    return out
+
+
+def _ompl_plan(world, a, b, free, rng_seed: int):
+    """OMPL SE(2) RRT-Connect + simplification, exact footprint validity, then the final
+    simulator check at the replay's resolution. Returns (ok, length)."""
+    import numpy as np
+    from ompl import base as ob, geometric as og, util as ou
+    from treetamp.streams.pick import BASE_RES, _base_diff, PickStreams
+    from treetamp.world import floor as F, planar as P
+    from treetamp.world.motion import edge_free
+    from treetamp.world.types import BaseConf
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(rng_seed + 1)
+    rects, foot = P.uncovered(F.floor_rects(world)), F.robot_footprint(world, world.arm)
+    lo, hi = PickStreams(world)._scene_bounds(BaseConf(*a), BaseConf(*b))    # the RRT's own box
+    space = ob.SE2StateSpace()
+    bounds = ob.RealVectorBounds(2)
+    for k in range(2):
+        bounds.setLow(k, float(lo[k]))
+        bounds.setHigh(k, float(hi[k]))
+    space.setBounds(bounds)
+    space.setLongestValidSegmentFraction(0.02 / space.getMaximumExtent())
+    ss = og.SimpleSetup(space)
+    ss.setStateValidityChecker(lambda s: bool(P.footprint_hits(
+        np.array([[s.getX(), s.getY(), s.getYaw()]]), rects, foot)[0] < 0))
+    st, gl = space.allocState(), space.allocState()
+    for s, q in ((st, a), (gl, b)):
+        s.setX(q[0]); s.setY(q[1]); s.setYaw(q[2])
+    ss.setStartAndGoalStates(st, gl)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    if not ss.solve(1.0) or not ss.haveExactSolutionPath():
+        return False, 0.0
+    ss.simplifySolution()
+    path = [np.array([s.getX(), s.getY(), s.getYaw()]) for s in ss.getSolutionPath().getStates()]
+    ok = all(edge_free(u, v, free, _base_diff, BASE_RES) for u, v in zip(path, path[1:]))
+    return ok, float(sum(np.hypot(*(v - u)[:2]) for u, v in zip(path, path[1:])))
+
+
+def worker(args) -> None:
+    import numpy as np
+    import treetamp.world  # noqa: F401  (pybullet without its banner)
+    from treetamp.streams.pick import DIRECTIONS, PickStreams, StreamFailure
+    from treetamp.world.generate import generate_scenes
+    from treetamp.world.sim import World
+    from treetamp.world.types import BaseConf
+    try:
+        from treetamp.world.validate import BASE_RES, _base_diff
+        from treetamp.world.motion import interpolate
+    except ImportError:          # pragma: no cover
+        interpolate = None
+    worlds: dict[tuple[str, int], tuple] = {}
+
+    def world(family: str, si: int):
+        if (family, si) not in worlds:
+            spec = generate_scenes(family, args.scenes, args.seed)[si]
+            w = World(spec)
+            worlds[(family, si)] = (w, PickStreams(w), World(spec))
+        return worlds[(family, si)]
+
+    for line in sys.stdin:
+        job = json.loads(line)
+        fam, si = job["family"], job["scene"]
+        w, s, replay = world(fam, si)
+        rng = np.random.default_rng(job["seed"])
+        res: dict = {}
+        if job["kind"] == "base":
+            a, b = BaseConf(*job["a"]), BaseConf(*job["b"])
+            t0 = time.perf_counter()
+            r = s.plan_free_motion(a, b, rng)
+            res["ms"] = (time.perf_counter() - t0) * 1e3
+            res["ok"] = not isinstance(r, StreamFailure)
+            if res["ok"]:
+                res["length"] = r.length
+                res["waypoints"] = len(r.waypoints)
+                pts = [np.array(c.as_tuple()) for c in r.waypoints]
+                bad = 0
+                for u, v in zip(pts, pts[1:]):       # the replay's own points, real contact only
+                    for q in [u] + interpolate(u, v, _base_diff, BASE_RES):
+                        bad += replay.collision.check(tuple(q), replay.arm, self_check=False) is not None
+                res["replay_hits"] = bad
+        elif job["kind"] == "ompl":
+            free = lambda c: w.collision.check(tuple(c), w.arm, self_check=False) is None   # noqa: E731
+            t0 = time.perf_counter()
+            ok, length = _ompl_plan(w, job["a"], job["b"], free, job["seed"])
+            res = {"ms": (time.perf_counter() - t0) * 1e3, "ok": ok, "length": length}
+            w.sync()
+        else:                                           # arm
+            target = w.spec.target
+            d = DIRECTIONS[job["direction"]]
+            g = s.grasp(target, d)
+            res = {"ik": False}
+            if not isinstance(g, StreamFailure):
+                for _ in range(12):
+                    q = s.base_position(target, g, rng.uniform(0, 1, 3))
+                    if isinstance(q, StreamFailure):
+                        continue
+                    conf = s.inverse_kinematics(target, g, q, rng)
+                    if isinstance(conf, StreamFailure):
+                        continue
+                    t0 = time.perf_counter()
+                    r = s.plan_arm_motion(q, conf, rng)
+                    res = {"ik": True, "ms": (time.perf_counter() - t0) * 1e3,
+                           "ok": not isinstance(r, StreamFailure),
+                           "rrt": isinstance(r, StreamFailure) or len(r.path) > 3}
+                    break
+        print(json.dumps(res), flush=True)
+
+
+# ---------------------------------------------------------------- parent side
+class Worker:
+    def __init__(self, src: str, args) -> None:
+        env = dict(os.environ, PYTHONPATH=src, OPENBLAS_NUM_THREADS="1")
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--scenes", str(args.scenes),
+               "--seed", str(args.seed)]
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True)
+
+    def ask(self, job: dict) -> dict:
+        self.proc.stdin.write(json.dumps(job) + "\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def _med(xs) -> str:
+    return f"{statistics.median(xs):8.2f}" if xs else "     n/a"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--old", default="", help="src/ of the old code (e.g. /work/baseline/src)")
+    ap.add_argument("--new", default=str(HERE.parent / "src"))
+    ap.add_argument("--scenes", type=int, default=4)
+    ap.add_argument("--per-scene", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--no-ompl", action="store_true")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:
+        return worker(args)
+    if not args.old:
+        ap.error("--old SRC is required")
+    sys.path.insert(0, args.new)
+    import treetamp.world  # noqa: F401
+    old, new = Worker(args.old, args), Worker(args.new, args)
+    try:
+        import ompl  # noqa: F401
+        with_ompl = not args.no_ompl
+    except ImportError:
+        with_ompl = False
+    print(f"{'':24s}{'old ms':>9s}{'new ms':>9s}   (medians; same queries, interleaved)")
+    for fam in FAMILIES:
+        qs = _queries(fam, args.scenes, args.seed, args.per_scene)
+        res: dict[str, list] = {"old": [], "new": [], "ompl": []}
+        for k, (si, a, b) in enumerate(qs):
+            job = {"kind": "base", "family": fam, "scene": si, "a": a, "b": b, "seed": k}
+            order = (("old", old), ("new", new)) if k % 2 == 0 else (("new", new), ("old", old))
+            for name, wk in order:
+                res[name].append(wk.ask(job))
+            if with_ompl:
+                res["ompl"].append(new.ask(dict(job, kind="ompl")))
+        o, n = res["old"], res["new"]
+        print(f"base {fam:10s} n={len(qs):3d}   {_med([r['ms'] for r in o])} {_med([r['ms'] for r in n])}"
+              f"   failures old {sum(not r['ok'] for r in o)} new {sum(not r['ok'] for r in n)}; "
+              f"length old {_med([r['length'] for r in o if r['ok']])} new {_med([r['length'] for r in n if r['ok']])} m;"
+              f" new paths hitting on replay {sum(r.get('replay_hits', 0) > 0 for r in n)}")
+        if with_ompl:
+            m = res["ompl"]
+            print(f"  ompl RRTConnect+simplify   {_med([r['ms'] for r in m])} ms   failures {sum(not r['ok'] for r in m)};"
+                  f" length {_med([r['length'] for r in m if r['ok']])} m")
+        arm: dict[str, list] = {"old": [], "new": []}
+        for si in range(args.scenes):
+            for di in range(5):
+                job = {"kind": "arm", "family": fam, "scene": si, "direction": di, "seed": 100 + 5 * si + di}
+                order = (("old", old), ("new", new)) if di % 2 == 0 else (("new", new), ("old", old))
+                for name, wk in order:
+                    arm[name].append(wk.ask(job))
+        for name in ("old", "new"):
+            rs = [r for r in arm[name] if r["ik"]]
+            st, rr = [r["ms"] for r in rs if not r["rrt"]], [r["ms"] for r in rs if r["rrt"]]
+            print(f"arm  {fam:10s} {name}: {len(rs):3d} motions, RRT needed {len(rr):3d} "
+                  f"({100 * len(rr) / max(1, len(rs)):.0f} %), failed {sum(not r['ok'] for r in rs)}; "
+                  f"median all {_med([r['ms'] for r in rs])} straight {_med(st)} with RRT {_med(rr)} ms")
+    old.close()
+    new.close()
+
+
+if __name__ == "__main__":
+    main()

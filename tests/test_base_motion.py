@@ -1,0 +1,172 @@
+"""Exact planar base motion (world/planar.py, world/floor.py) and the plan-free-motion stream."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import treetamp.world  # noqa: F401
+from treetamp.streams.pick import BASE_RES, PickStreams, StreamFailure, _base_diff
+from treetamp.world import floor as F
+from treetamp.world import planar as P
+from treetamp.world.generate import generate_scenes
+from treetamp.world.motion import interpolate
+from treetamp.world.sim import World
+from treetamp.world.types import BaseConf
+from treetamp.world.validate import validate_plan
+
+HALF = 0.25
+FOOT = P.Footprint(0.0, 0.0, HALF, HALF)
+TABLE = P.Rect("table1", 0.0, 0.0, 0.0, 0.5, 0.3)
+
+
+def _xy_length(path: P.PlanarPath) -> float:
+    w = np.array(path.waypoints)[:, :2]
+    return float(np.hypot(*np.diff(w, axis=0).T).sum())
+
+
+def test_hull_and_minkowski_of_two_squares():
+    sq = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
+    s = P.minkowski(sq, 0.5 * sq)
+    assert len(s) == 4
+    assert np.allclose(sorted(map(tuple, s)), sorted(map(tuple, 1.5 * sq)))
+    diamond = P.minkowski(sq, P._box_corners(0, 0, math.pi / 4, 0.5, 0.5))
+    assert len(diamond) == 8                                   # a square (+) a turned square
+
+
+def test_round_one_table_has_the_known_shortest_length():
+    # Same yaw at both ends, start and goal on the y axis behind the table's long sides:
+    # the C-obstacle is the table grown by the half footprint, 1.5 x 1.1, and the shortest
+    # path goes round its nearer short end through two corners.
+    a, b = (0.0, -1.0, 0.0), (0.0, 1.0, 0.0)
+    path = P.plan(a, b, (TABLE,), FOOT)
+    assert isinstance(path, P.PlanarPath)
+    c = (0.75, 0.55)
+    want = 2 * math.hypot(c[0], 1.0 - c[1]) + 2 * c[1]
+    assert path.length == pytest.approx(want, abs=1e-9)
+    assert _xy_length(path) == pytest.approx(want, abs=1e-9)
+    assert all(q[2] == 0.0 for q in path.waypoints)
+    # Every point the replay checks is free of the table (touching the grown outline is allowed).
+    pts = [np.array(path.waypoints[0])]
+    for u, v in zip(path.waypoints, path.waypoints[1:]):
+        pts += interpolate(np.array(u), np.array(v), _base_diff, BASE_RES)
+    assert (P.footprint_hits(np.array(pts), (TABLE,), P.Footprint(0, 0, HALF - 1e-6, HALF - 1e-6)) < 0).all()
+
+
+def test_a_turn_happens_only_where_the_disc_is_free():
+    a, b = (0.0, -1.0, 0.0), (0.0, 1.0, math.pi / 2)
+    path = P.plan(a, b, (TABLE,), FOOT)
+    assert isinstance(path, P.PlanarPath)
+    assert path.waypoints[-1][2] == pytest.approx(math.pi / 2)
+    pts = [np.array(path.waypoints[0])]
+    for u, v in zip(path.waypoints, path.waypoints[1:]):
+        pts += interpolate(np.array(u), np.array(v), _base_diff, BASE_RES)
+    pts = np.array(pts)
+    turning = np.abs(((pts[:, 2] + math.pi) % (2 * math.pi)) - math.pi) > 1e-9
+    turning &= np.abs(pts[:, 2] - math.pi / 2) > 1e-9
+    disc = P.Layer.of((TABLE,), P.disc_polygon(FOOT.radius))
+    assert turning.any()
+    assert not disc.inside(pts[turning, :2]).any()
+    assert (P.footprint_hits(pts, (TABLE,), P.Footprint(0, 0, HALF - 1e-6, HALF - 1e-6)) < 0).all()
+
+
+def test_goal_inside_an_obstacle_is_refused_naming_it():
+    pillar = P.Rect("pillar3", 2.0, 0.0, 0.4, 0.15, 0.2)
+    out = P.plan((0.0, -1.0, 0.0), (2.1, 0.1, 0.0), (TABLE, pillar), FOOT)
+    assert isinstance(out, P.PlanarFailure)
+    assert (out.reason, out.body) == ("goal-blocked", "pillar3")
+    out = P.plan((0.3, 0.0, 1.0), (2.0, 2.0, 0.0), (TABLE, pillar), FOOT)
+    assert (out.reason, out.body) == ("start-blocked", "table1")
+
+
+def test_a_gap_narrower_than_the_footprint_is_not_passed():
+    # Two walls leave a 0.49 m slot across the straight way: the path must go round them.
+    walls = (P.Rect("w1", 0.0, 1.245, 0.0, 0.1, 1.0), P.Rect("w2", 0.0, -1.245, 0.0, 0.1, 1.0))
+    a, b = (-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)
+    path = P.plan(a, b, walls, FOOT)
+    assert isinstance(path, P.PlanarPath)
+    assert path.length > 4.0                                  # round a wall's end, not through
+    # Closed round the start: no path at all.
+    box = (P.Rect("n", 0, 1, 0, 1.2, 0.1), P.Rect("s", 0, -1, 0, 1.2, 0.1),
+           P.Rect("e", 1, 0, 0, 0.1, 1.2), P.Rect("w", -1, 0, 0, 0.1, 1.2))
+    out = P.plan((0.0, 0.0, 0.0), (3.0, 0.0, 1.0), box, FOOT)
+    assert isinstance(out, P.PlanarFailure) and out.reason == "no-path"
+    # A 0.51 m slot is passed straight.
+    wide = (P.Rect("w1", 0.0, 1.255, 0.0, 0.1, 1.0), P.Rect("w2", 0.0, -1.255, 0.0, 0.1, 1.0))
+    path = P.plan(a, b, wide, FOOT)
+    assert path.length == pytest.approx(2.0)
+
+
+def test_footprint_hits_matches_a_point_sample():
+    rng = np.random.default_rng(0)
+    rects = (TABLE, P.Rect("p", 1.2, 0.5, 0.7, 0.2, 0.1))
+    poses = np.column_stack([rng.uniform(-2, 2, 400), rng.uniform(-2, 2, 400), rng.uniform(-3, 3, 400)])
+    hits = P.footprint_hits(poses, rects, FOOT)
+    # A fine grid of points in each footprint, tested against each rectangle directly.
+    g = np.linspace(-HALF * 0.999, HALF * 0.999, 25)
+    gx, gy = (v.ravel() for v in np.meshgrid(g, g))
+    for q, h in zip(poses, hits):
+        c, s = math.cos(q[2]), math.sin(q[2])
+        pts = np.column_stack([q[0] + c * gx - s * gy, q[1] + s * gx + c * gy])
+        if any(P._contains(r, pts[k:k + 1]) for r in rects for k in range(len(pts))):
+            assert h >= 0
+        else:
+            # No sample inside: either free, or an overlap thinner than the grid spacing.
+            assert h < 0 or _overlap_is_thin(q, rects[h])
+
+
+def _overlap_is_thin(q, r: P.Rect) -> bool:
+    shrunk = P.Footprint(0.0, 0.0, HALF - 0.03, HALF - 0.03)
+    return P.footprint_hits(np.array([q]), (r,), shrunk)[0] < 0
+
+
+def test_stream_paths_replay_free_on_generated_scenes():
+    rng = np.random.default_rng(3)
+    for family in ("open", "cluttered"):
+        for spec in generate_scenes(family, 2, 11):
+            w = World(spec)
+            s = PickStreams(w)
+            t = spec.tables[0]
+            hx = t.size[0] / 2
+            ends = [BaseConf(t.center[0] - hx - 0.35, t.center[1], float(rng.uniform(-3, 3))),
+                    BaseConf(t.center[0] + hx + 0.35, t.center[1] + 0.1, float(rng.uniform(-3, 3)))]
+            if any(w.collision.base_check(q.as_tuple()) for q in ends):
+                w.close()
+                continue
+            a = s.plan_free_motion(BaseConf(*w.base), ends[0], np.random.default_rng(1))
+            b = s.plan_free_motion(ends[0], ends[1], np.random.default_rng(1))
+            again = s.plan_free_motion(ends[0], ends[1], np.random.default_rng(1))
+            w.close()
+            assert not isinstance(a, StreamFailure) and not isinstance(b, StreamFailure), (a, b)
+            assert b == again                                  # same seed, same path
+            # Replay both drives in a fresh scene (validate_plan wants a grasp at the end:
+            # only the motion problems are of interest here).
+            report = validate_plan(spec, [a, b])
+            motion = [m for m in report.problems if "hits" in m or "starts at" in m]
+            assert not motion, motion
+
+
+def test_stream_refuses_a_goal_in_a_table():
+    spec = generate_scenes("open", 1, 5)[0]
+    w = World(spec)
+    s = PickStreams(w)
+    t = spec.tables[0]
+    out = s.plan_free_motion(BaseConf(*w.base), BaseConf(t.center[0], t.center[1], 0.0), np.random.default_rng(0))
+    w.close()
+    assert isinstance(out, StreamFailure) and out.reason == "base-collision" and t.name in out.detail
+
+
+def test_floor_rects_and_footprint_of_the_tucked_robot():
+    spec = generate_scenes("cluttered", 1, 2)[0]
+    w = World(spec)
+    rects = F.floor_rects(w)
+    names = {r.name for r in rects}
+    assert {t.name for t in spec.tables} <= names
+    assert {o.name for o in spec.obstacles if o.on == "floor"} <= names
+    # Boxes on the table lie inside it: the planner drops them, the free space is the same.
+    kept = {r.name for r in P.uncovered(rects)}
+    assert kept == {t.name for t in spec.tables} | {o.name for o in spec.obstacles if o.on == "floor"}
+    foot = F.robot_footprint(w, w.arm)
+    assert (foot.cx, foot.cy) == (0.0, 0.0) and foot.hx == pytest.approx(0.25 + 0.004)
+    w.close()
