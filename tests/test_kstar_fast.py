@@ -2,6 +2,7 @@
 subprocess path answers, and the cache never serves a changed question."""
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import types
@@ -210,3 +211,15 @@ def test_a_translator_error_is_a_planner_error(cache_home):
     for call in (kstar.top_k, kstar.top_k_subprocess):
         with pytest.raises(kstar.PlannerError):
             call(dom, bad, 3, heuristic=h)
+
+
+def test_the_planner_sees_the_same_text_whatever_the_hash_seed():
+    # Placeholder numbers once followed set order, so each process asked K* another question
+    # (and equal-cost skeletons came in another order): no cache could hit across processes.
+    code = ("import hashlib, sys; sys.path.insert(0, sys.argv[1]); from test_kstar_fast import "
+            "pick; print(hashlib.sha256(repr(pick(3, placing=True)).encode()).hexdigest())")
+    outs = {subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)],
+                           capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout
+            for seed in ("1", "2", "3")}
+    assert len(outs) == 1

@@ -57,8 +57,11 @@ def instantiate(domain: Domain, streams: StreamFile, problem: Problem, max_level
         snapshot = FactIndex(facts.all())
         new: list[Instance] = []
         for name, inputs, dom, outputs, certified, is_rule in items:
-            for subst in match(dom, snapshot):
-                args = tuple(subst[v] for v in inputs)
+            # match() walks sets, whose order changes with the process's hash seed; sorted,
+            # placeholders get the same numbers in every process, so the planner sees the same
+            # text (and plancache can reuse answers across processes).
+            for args in sorted({tuple(subst[v] for v in inputs)
+                                for subst in match(dom, snapshot)}):
                 key = (name, args)
                 if key in seen:
                     continue

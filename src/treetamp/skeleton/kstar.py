@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -50,12 +48,13 @@ def _build_dir() -> Path:
 @lru_cache(maxsize=1)
 def planner_id() -> str:
     """What identifies the planner for the cache: wheel version and the files that run."""
-    from importlib.metadata import PackageNotFoundError, version
-
     try:
-        ident = version("kstar-planner")
-    except PackageNotFoundError:
-        ident = "unknown"
+        # The wheel's own version module: importlib.metadata costs ~20 ms of a cold solve.
+        from kstar_planner.__version__ import __commit_id__, __version__
+        ident = f"kstar-planner {__version__} {__commit_id__}"
+    except ImportError:
+        from importlib.metadata import version
+        ident = f"kstar-planner {version('kstar-planner')}"
     build = _build_dir()
     for f in (build / "downward", build / "translate" / "translate.py"):
         st = f.stat()
@@ -95,6 +94,8 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
          in_process: bool) -> PlannerResult:
     """One K* call in its own temporary directory: the planner writes `output.sas` and
     `plans.json` where it runs."""
+    import tempfile       # here, not at the top: a cache hit in a fresh process needs neither
+
     with tempfile.TemporaryDirectory(prefix="treetamp-kstar-") as tmp:
         work = Path(tmp)
         (work / "domain.pddl").write_text(domain_pddl)
@@ -139,6 +140,8 @@ def _translate_in_process(build: Path, work: Path) -> tuple[int, str]:
 
 def _process(cmd: list[str], cwd: Path, stdin: str | None, deadline: float, timeout_s: float
              ) -> tuple[int, str]:
+    import subprocess
+
     try:
         with open(cwd / stdin) if stdin else open(os.devnull) as fin:
             proc = subprocess.run(cmd, cwd=cwd, stdin=fin, capture_output=True, text=True,

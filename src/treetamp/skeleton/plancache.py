@@ -14,17 +14,22 @@ memory and the disk cache.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import tempfile
+import threading
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
+try:
+    from _sha256 import sha256       # hashlib's OpenSSL binding costs ~2 ms of a cold start
+except ImportError:
+    from hashlib import sha256
+
 FORMAT = 1                   # bump when the stored layout or what the key covers changes
 MEMORY_ENTRIES = 512
 _memory: OrderedDict[str, dict[str, Any]] = OrderedDict()
+_memory_lock = threading.Lock()
 
 
 def enabled() -> bool:
@@ -37,7 +42,7 @@ def cache_dir() -> Path:
 
 
 def make_key(planner_id: str, heuristic: str, k: int, domain: str, problem: str) -> str:
-    h = hashlib.sha256()
+    h = sha256()
     for part in (str(FORMAT), planner_id, heuristic, str(k), domain, problem):
         data = part.encode()
         # Length-prefixed, so no two different inputs concatenate to the same bytes.
@@ -50,10 +55,11 @@ def get(key: str) -> dict[str, Any] | None:
     """The stored answer for `key` (a JSON-able dict), or None."""
     if not enabled():
         return None
-    entry = _memory.get(key)
-    if entry is not None:
-        _memory.move_to_end(key)
-        return entry
+    with _memory_lock:
+        entry = _memory.get(key)
+        if entry is not None:
+            _memory.move_to_end(key)
+            return entry
     try:
         entry = json.loads((cache_dir() / f"{key}.json").read_text())
     except (OSError, ValueError):
@@ -69,6 +75,8 @@ def put(key: str, entry: dict[str, Any]) -> None:
         return
     entry = {**entry, "key": key}
     _remember(key, entry)
+    import tempfile       # only on a write: a cold hit need not import it
+
     directory = cache_dir()
     try:
         directory.mkdir(parents=True, exist_ok=True)
@@ -84,11 +92,13 @@ def put(key: str, entry: dict[str, Any]) -> None:
 
 
 def clear_memory() -> None:
-    _memory.clear()
+    with _memory_lock:
+        _memory.clear()
 
 
 def _remember(key: str, entry: dict[str, Any]) -> None:
-    _memory[key] = entry
-    _memory.move_to_end(key)
-    while len(_memory) > MEMORY_ENTRIES:
-        _memory.popitem(last=False)
+    with _memory_lock:
+        _memory[key] = entry
+        _memory.move_to_end(key)
+        while len(_memory) > MEMORY_ENTRIES:
+            _memory.popitem(last=False)
