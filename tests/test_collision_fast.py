@@ -47,6 +47,7 @@ def _set_robot_plainly(w: World, base, arm, fingers) -> None:
     if fingers is not None:
         for j in w.model.finger_joints:
             p.resetJointState(w.robot, j, fingers, physicsClientId=w.cid)
+    w.__dict__.pop("_sim_robot", None)      # moved behind set_robot's back: it must not trust its memory
 
 
 def ref_hits(w: World, base, arm, ignore=(), fingers=None, self_check=True) -> list[str]:
@@ -237,3 +238,41 @@ def test_fast_checker_agrees_with_plain_reference(family):
     print(family, "configurations (n, in collision, two bodies at once):", summary)
     for k, t in tallies.items():
         assert t.n >= 100 and 0 < t.hit < t.n, (k, summary)
+
+
+def _sim_state(w: World):
+    (x, y, _), quat = p.getBasePositionAndOrientation(w.robot, physicsClientId=w.cid)
+    joints = w.model.arm_joints + w.model.finger_joints
+    return (x, y, quat), tuple(st[0] for st in p.getJointStates(w.robot, joints, physicsClientId=w.cid))
+
+
+def test_set_robot_skips_only_resets_that_change_nothing():
+    """set_robot remembers what it set; whatever mix of calls, the simulator is where asked."""
+    w = World(generate_scenes("cluttered", 1, seed=5)[0])
+    try:
+        rng = np.random.default_rng(3)
+        lo, hi = np.array(w.model.lower), np.array(w.model.upper)
+        bases = [tuple(rng.uniform(-1, 1, 3)) for _ in range(3)]
+        arms = [R.TUCKED, R.READY] + [tuple(rng.uniform(lo, hi)) for _ in range(2)]
+        fingers = None
+        for _ in range(300):
+            base, arm = bases[rng.integers(3)], arms[rng.integers(4)]
+            f = (None, 0.0, 0.02, R.FINGER_OPEN)[rng.integers(4)]
+            how = rng.integers(4)
+            if how == 0:
+                w.set_robot(base, arm, f)
+            elif how == 1:
+                w.collision.check(base, arm, fingers=f, self_check=bool(rng.integers(2)))
+            elif how == 2:
+                w.collision.base_check(base)
+                arm, f = R.TUCKED, None
+            else:
+                w.sync()
+                base, arm, f = w.base, w.arm, w.fingers
+            fingers = fingers if f is None else f
+            want = [base[0], base[1], *yaw_quat(base[2]), *arm] + ([fingers] * 2 if fingers is not None else [])
+            pos, joints = _sim_state(w)
+            got = [pos[0], pos[1], *pos[2], *joints[:7]] + (list(joints[7:]) if fingers is not None else [])
+            assert np.allclose(got, want, atol=1e-9)
+    finally:
+        w.close()

@@ -19,6 +19,7 @@ every body with the whole robot (tests/test_collision_fast.py compares the two).
 from __future__ import annotations
 
 import functools
+import math
 from typing import Iterable
 
 import numpy as np
@@ -45,6 +46,7 @@ _SELF_PAIRS = (
 
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float]]
+_TUCKED: dict[str, Box | None] = {}     # robot URDF path -> _tucked_bounds
 
 
 @functools.lru_cache(maxsize=4)
@@ -53,8 +55,23 @@ def _tcp_in_hand_inv(urdf_text: str) -> np.ndarray:
 
 
 def _union(boxes: Iterable[Box]) -> Box:
-    los, his = zip(*boxes)
-    return tuple(map(min, zip(*los))), tuple(map(max, zip(*his)))
+    # Plain comparisons: a quarter of the cost of min/max over zipped tuples.
+    lo0 = lo1 = lo2 = math.inf
+    hi0 = hi1 = hi2 = -math.inf
+    for (a, b, c), (d, e, f) in boxes:
+        if a < lo0:
+            lo0 = a
+        if b < lo1:
+            lo1 = b
+        if c < lo2:
+            lo2 = c
+        if d > hi0:
+            hi0 = d
+        if e > hi1:
+            hi1 = e
+        if f > hi2:
+            hi2 = f
+    return (lo0, lo1, lo2), (hi0, hi1, hi2)
 
 
 def _geometry_links(cid: int, body: int) -> tuple[int, ...]:
@@ -85,8 +102,8 @@ class CollisionChecker:
     # ------------------------------------------------------------ pieces
     def _robot_aabb(self) -> Box:
         """Union AABB of the robot, and each link's AABB (kept for the narrow phases)."""
-        rb, cid = self.world.robot, self.cid
-        boxes = {link: p.getAABB(rb, link, physicsClientId=cid) for link in self.robot_links}
+        rb, cid, get = self.world.robot, self.cid, p.getAABB
+        boxes = {link: get(rb, link, cid) for link in self.robot_links}   # positional: ~10 % faster
         self._link_aabbs = boxes
         return _union(boxes.values())
 
@@ -94,7 +111,7 @@ class CollisionChecker:
         """Bodies whose AABB overlaps the given box grown by pad (broad phase)."""
         lo = [v - pad for v in lo]
         hi = [v + pad for v in hi]
-        hits = p.getOverlappingObjects(lo, hi, physicsClientId=self.cid) or ()
+        hits = p.getOverlappingObjects(lo, hi, self.cid) or ()
         return {b for b, _ in hits}
 
     @staticmethod
@@ -131,7 +148,7 @@ class CollisionChecker:
         links = self.robot_links
         if name == "floor":
             links = [l for l in links if l not in self.on_floor]   # the footprint stands on it
-        body_box = p.getAABB(body, physicsClientId=cid)
+        body_box = p.getAABB(body, -1, cid)
         for link in self._links_near(self._link_aabbs, body_box, margin, links):
             if p.getClosestPoints(rb, body, margin, linkIndexA=link, physicsClientId=cid):
                 return f"{name} ({self.world.model.link_name(link)})"
@@ -164,10 +181,16 @@ class CollisionChecker:
         call world.sync() to go back to the logical state."""
         w = self.world
         w.counters.collision_checks += 1
+        held = w.held[0] if w.held is not None else None
+        if (not self_check and held is None and tuple(arm) == R.TUCKED
+                and (fingers is None or 0.0 <= fingers <= R.FINGER_OPEN)):
+            tucked = self._tucked_bounds()
+            if tucked is not None:
+                w.set_robot(base, arm, fingers)
+                return self._tucked_check(base, tucked, ignore)
         w.set_robot(base, arm, fingers)
         w.place_held(base, arm)
         ignore = frozenset(ignore)
-        held = w.held[0] if w.held is not None else None
         lo, hi = self._robot_aabb()
         near = self._near_bodies(lo, hi, self.margin)
         for name, body in w.bodies.items():
@@ -214,6 +237,51 @@ class CollisionChecker:
             return None
         finally:
             p.resetBasePositionAndOrientation(probe, PROBE_PARK, (0, 0, 0, 1), physicsClientId=cid)
+
+    # ------------------------------------------------------------ driving (arm tucked)
+    def _tucked_bounds(self) -> Box | None:
+        """Box in the base frame round the robot with its arm tucked, whatever the fingers do,
+        or None if the tucked arm comes near the floor (then the general test is used).
+
+        Measured once per robot file in pybullet (at both finger ends: a finger sliding
+        between them stays inside the union of the two). Costs a few resets, so it is done on
+        first use, and the fingers are put back."""
+        m = self.world.model
+        if m.urdf in _TUCKED:
+            return _TUCKED[m.urdf]
+        w, rb, cid = self.world, self.world.robot, self.cid
+        fingers = p.getJointState(rb, m.finger_joints[0], physicsClientId=cid)[0]
+        boxes = []
+        for f in (0.0, R.FINGER_OPEN, fingers):       # the last one puts the fingers back
+            w.set_robot((0.0, 0.0, 0.0), R.TUCKED, f)
+            boxes += [(link, p.getAABB(rb, link, cid)) for link in self.robot_links]
+        lowest = min(box[0][2] for link, box in boxes if link not in self.on_floor)
+        # The base only turns about z at z = 0, so heights hold at every base pose.
+        _TUCKED[m.urdf] = _union(box for _, box in boxes) if lowest > 2 * self.margin else None
+        return _TUCKED[m.urdf]
+
+    def _tucked_check(self, base, tucked: Box, ignore: Iterable[str]) -> str | None:
+        """The robot (already set) at a base pose with the arm tucked: one broad-phase query
+        with the turned box instead of one AABB per link; the floor is skipped (only the
+        footprint and the mount reach it, and they stand on it); a near body gets the same
+        whole-robot query as in the general test, so it names the same link."""
+        w, rb, cid, margin = self.world, self.world.robot, self.cid, self.margin
+        (xl, yl, zl), (xh, yh, zh) = tucked
+        x, y, yaw = base
+        c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+        mx, my, hx, hy = (xl + xh) / 2, (yl + yh) / 2, (xh - xl) / 2, (yh - yl) / 2
+        cx = x + math.cos(yaw) * mx - math.sin(yaw) * my
+        cy = y + math.sin(yaw) * mx + math.cos(yaw) * my
+        ex, ey = c * hx + s * hy + margin, s * hx + c * hy + margin
+        near = p.getOverlappingObjects((cx - ex, cy - ey, zl - margin), (cx + ex, cy + ey, zh + margin), cid) or ()
+        near = {b for b, _ in near}
+        for name, body in w.bodies.items():
+            if body not in near or name == "floor" or name in ignore:
+                continue
+            pts = p.getClosestPoints(rb, body, margin, physicsClientId=cid)
+            if pts:
+                return f"{name} ({w.model.link_name(pts[0][3])})"
+        return None
 
     def base_check(self, base, ignore: Iterable[str] = ()) -> str | None:
         """The robot at a base pose with the arm tucked (how it drives).

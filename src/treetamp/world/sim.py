@@ -154,16 +154,30 @@ class World(BulletClient):
 
     # ------------------------------------------------------------ low-level setting
     def set_robot(self, base, arm, fingers: float | None = None) -> None:
-        """Put the simulated robot at a configuration (scratch: the logical state is unchanged)."""
-        x, y, yaw = base
-        p.resetBasePositionAndOrientation(self.robot, (x, y, 0.0), yaw_quat(yaw), physicsClientId=self.cid)
-        # All joints in one call: every reset call redoes the forward kinematics and the
-        # world boxes of all links (~6 us), so nine resetJointState calls cost ~45 us.
-        joints, values = self.model.arm_joints, [[float(v)] for v in arm]
+        """Put the simulated robot at a configuration (scratch: the logical state is unchanged).
+
+        This is the only writer of the robot's pose and joints (nothing steps the physics),
+        so it remembers what it set and skips a reset that would change nothing: a base
+        planner moves only the base, an arm planner only the arm, and each reset that moves
+        the robot costs ~5 us (forward kinematics and broad-phase boxes of every link)."""
+        last = self.__dict__.get("_sim_robot")     # (base, arm, fingers) last set, None at first
+        base = (float(base[0]), float(base[1]), float(base[2]))
+        arm = tuple(map(float, arm))
         if fingers is not None:
-            joints = joints + self.model.finger_joints
-            values += [[float(fingers)], [float(fingers)]]
-        p.resetJointStatesMultiDof(self.robot, joints, values, physicsClientId=self.cid)
+            fingers = float(fingers)
+        elif last is not None:
+            fingers = last[2]               # unchanged (None: as loaded, never set)
+        if last is None or last[0] != base:
+            x, y, yaw = base
+            p.resetBasePositionAndOrientation(self.robot, (x, y, 0.0), yaw_quat(yaw), physicsClientId=self.cid)
+        if last is None or last[1] != arm or last[2] != fingers:
+            # All joints in one call: nine resetJointState calls cost ~45 us.
+            joints, values = self.model.arm_joints, [[v] for v in arm]
+            if fingers is not None:
+                joints = joints + self.model.finger_joints
+                values += [[fingers], [fingers]]
+            p.resetJointStatesMultiDof(self.robot, joints, values, physicsClientId=self.cid)
+        self._sim_robot = (base, arm, fingers)
 
     def tcp_matrix(self, base, arm) -> np.ndarray:
         """World pose of the tool point, from the numpy chain (no simulator call)."""
