@@ -145,7 +145,7 @@ def breakdown(args) -> None:
              + generate_scenes("blocked", 20, 0) + generate_scenes("open", 20, 0)}
     print(f"one K* call, k={args.k}, placing={args.placing} (median of {reps}, ms):")
     print("  boxes  inst+guard  write  | translate.py proc  | in-proc translate  "
-          "downward proc (search)  build")
+          "downward proc (its total, search)  build")
     for n in sorted(b for b in specs if b in (2, 3, 6, 12)):
         problem = parse_problem(scene_problem_text(specs[n], args.placing), domain, "p", sfile)
 
@@ -175,8 +175,8 @@ def breakdown(args) -> None:
             logs: list[str] = []
             t_dw = med(lambda: logs.append(_run([str(build / "downward"), "--search", search],
                                                 cwd=w, stdin=w / "o.sas")))
-            s_time = [float(line.split("Search time:")[1].strip().rstrip("s"))
-                      for line in logs[-1].splitlines() if "Search time:" in line][0]
+            s_time, total = (_reported(logs[-1], what) for what in ("Search time:",
+                                                                      "Total time:"))
         result = kstar.top_k_subprocess(dom, prob, args.k)
 
         def build_all():
@@ -185,7 +185,14 @@ def breakdown(args) -> None:
                 b.build([tuple(names.reverse(x) for x in a) for a in plan.actions], plan.cost, 0)
 
         print(f"  {n:5d}  {med(prepare):10.1f}  {med(texts):5.1f}  | {t_proc:17.1f}  | "
-              f"{t_in:17.1f}  {t_dw:13.1f} ({s_time * 1e3:5.1f})  {med(build_all):5.1f}")
+              f"{t_in:17.1f}  {t_dw:13.1f} ({total * 1e3:5.1f}, {s_time * 1e3:5.1f})  "
+              f"{med(build_all):5.1f}")
+
+
+def _reported(log: str, what: str) -> float:
+    """A time downward prints, e.g. `[t=0.002s, 10648 KB] Search time: 0.0005s`."""
+    return [float(line.split(what)[1].strip().rstrip("s")) for line in log.splitlines()
+            if what in line][0]
 
 
 def _timed(f, n: int) -> list[float]:

@@ -223,3 +223,26 @@ def test_the_planner_sees_the_same_text_whatever_the_hash_seed():
                            env={**os.environ, "PYTHONHASHSEED": seed}).stdout
             for seed in ("1", "2", "3")}
     assert len(outs) == 1
+
+
+def test_disk_cache_stays_bounded(cache_home, monkeypatch):
+    monkeypatch.setattr(plancache, "DISK_ENTRIES", 3)
+    for i in range(6):
+        plancache.put(f"{i:064x}", {"plans": [], "exhausted": True, "output": ""})
+    assert 1 <= len(list(cache_home.glob("*.json"))) <= 3
+
+
+def test_a_translator_that_cannot_load_falls_back_to_its_script(cache_home, monkeypatch):
+    from treetamp.skeleton import fdtranslate
+
+    calls = []
+
+    def broken(*args):
+        calls.append(args)
+        raise fdtranslate.TranslatorUnavailable("no")
+    monkeypatch.setattr(fdtranslate, "translate_files", broken)
+    monkeypatch.setenv("TREETAMP_NO_CACHE", "1")
+    dom, prob, h = pick(1)
+    assert kstar.top_k(dom, prob, 3, heuristic=h).plans == \
+        kstar.top_k_subprocess(dom, prob, 3, heuristic=h).plans
+    assert calls

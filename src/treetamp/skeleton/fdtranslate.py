@@ -36,6 +36,10 @@ class TranslateFailed(RuntimeError):
         self.code, self.log = code, log
 
 
+class TranslatorUnavailable(RuntimeError):
+    """The translator could not be imported here (another wheel layout): use its script."""
+
+
 class _Translator:
     def __init__(self, directory: Path) -> None:
         self.directory = directory
@@ -116,5 +120,8 @@ def translate_files(directory: Path, domain_file: Path, problem_file: Path, sas_
     global _state
     with _lock:
         if _state is None or _state.directory != directory:
-            _state = _Translator(directory)
+            try:
+                _state = _Translator(directory)
+            except (Exception, SystemExit) as e:     # SystemExit: its option parsing
+                raise TranslatorUnavailable(f"{type(e).__name__}: {e}") from e
         return _state.run(domain_file, problem_file, sas_file)

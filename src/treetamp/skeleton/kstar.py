@@ -106,8 +106,9 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
         deadline = time.monotonic() + timeout_s
         # The translator and the search binary directly: the package's Python driver around
         # them costs another interpreter start.
-        if in_process:
-            code, out = _translate_in_process(build, work)
+        translated = _translate_in_process(build, work) if in_process else None
+        if translated is not None:
+            code, out = translated
         else:
             code, out = _process([sys.executable, "-B", str(build / "translate" / "translate.py"),
                                   "domain.pddl", "problem.pddl", "--sas-file", "output.sas"],
@@ -128,14 +129,19 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
     return PlannerResult(tuple(plans), len(plans) < k, out)
 
 
-def _translate_in_process(build: Path, work: Path) -> tuple[int, str]:
-    from treetamp.skeleton.fdtranslate import TranslateFailed, translate_files
+def _translate_in_process(build: Path, work: Path) -> tuple[int, str] | None:
+    """(exit code, log) of the translator run here; None when it cannot be imported here,
+    and the caller runs its script instead."""
+    from treetamp.skeleton.fdtranslate import (TranslateFailed, TranslatorUnavailable,
+                                               translate_files)
 
     try:
         return 0, translate_files(build / "translate", work / "domain.pddl",
                                   work / "problem.pddl", work / "output.sas")
     except TranslateFailed as e:
         return e.code, e.log
+    except TranslatorUnavailable:
+        return None
 
 
 def _process(cmd: list[str], cwd: Path, stdin: str | None, deadline: float, timeout_s: float

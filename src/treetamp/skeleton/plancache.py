@@ -28,6 +28,7 @@ except ImportError:
 
 FORMAT = 1                   # bump when the stored layout or what the key covers changes
 MEMORY_ENTRIES = 512
+DISK_ENTRIES = 2000          # past this, a write drops the least recently written tenth
 _memory: OrderedDict[str, dict[str, Any]] = OrderedDict()
 _memory_lock = threading.Lock()
 
@@ -89,6 +90,8 @@ def put(key: str, entry: dict[str, Any]) -> None:
         os.replace(tmp, directory / f"{key}.json")
     except OSError:
         Path(tmp).unlink(missing_ok=True)
+        return
+    _prune(directory)
 
 
 def clear_memory() -> None:
@@ -102,3 +105,19 @@ def _remember(key: str, entry: dict[str, Any]) -> None:
         _memory.move_to_end(key)
         while len(_memory) > MEMORY_ENTRIES:
             _memory.popitem(last=False)
+
+
+def _prune(directory: Path) -> None:
+    """Bound the disk cache; runs on writes only, which follow a planner call anyway."""
+    try:
+        files = [(e.stat().st_mtime, e.path) for e in os.scandir(directory)
+                 if e.name.endswith(".json") and not e.name.startswith(".")]
+    except OSError:
+        return
+    if len(files) <= DISK_ENTRIES:
+        return
+    for _, path in sorted(files)[:len(files) - DISK_ENTRIES + DISK_ENTRIES // 10]:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass          # another worker pruned it first
