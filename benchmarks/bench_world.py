@@ -166,6 +166,7 @@ def bench_collision_vs_old(old_src: str, scene: str, n: int, rounds: int) -> Non
     workers = {"old": _Worker(old_src, scene, n), "new": _Worker(new_src, scene, n)}
     times = {(s, k): [] for s in workers for k in CHECKS}
     differ = {k: 0 for k in CHECKS}
+    text_differs = {k: 0 for k in CHECKS}
     hits = {k: 0 for k in CHECKS}
     try:
         for r in range(rounds):
@@ -177,6 +178,7 @@ def bench_collision_vs_old(old_src: str, scene: str, n: int, rounds: int) -> Non
                 if r == 0:
                     a, b = out["old"]["verdicts"], out["new"]["verdicts"]
                     differ[kind] = sum(_body(x) != _body(y) for x, y in zip(a, b))
+                    text_differs[kind] = sum(x != y for x, y in zip(a, b))
                     hits[kind] = sum(x is not None for x in a)
     finally:
         for wk in workers.values():
@@ -186,7 +188,8 @@ def bench_collision_vs_old(old_src: str, scene: str, n: int, rounds: int) -> Non
     for kind in CHECKS:
         o, nw = statistics.median(times["old", kind]), statistics.median(times["new", kind])
         print(f"  {kind:14s} old {o * 1e3:.3f} ms  new {nw * 1e3:.3f} ms  ({o / nw:.2f}x)  "
-              f"in collision {hits[kind]}/{n}, verdicts naming another body: {differ[kind]}")
+              f"in collision {hits[kind]}/{n}, verdicts naming another body: {differ[kind]} "
+              f"(another link: {text_differs[kind] - differ[kind]})")
 
 
 def bench_collision(n: int, scene: str = "cluttered-demo") -> None:

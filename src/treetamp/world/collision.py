@@ -109,9 +109,8 @@ class CollisionChecker:
 
     def _near_bodies(self, lo, hi, pad: float) -> set[int]:
         """Bodies whose AABB overlaps the given box grown by pad (broad phase)."""
-        lo = [v - pad for v in lo]
-        hi = [v + pad for v in hi]
-        hits = p.getOverlappingObjects(lo, hi, self.cid) or ()
+        hits = p.getOverlappingObjects((lo[0] - pad, lo[1] - pad, lo[2] - pad),
+                                       (hi[0] + pad, hi[1] + pad, hi[2] + pad), self.cid) or ()
         return {b for b, _ in hits}
 
     @staticmethod
@@ -225,12 +224,12 @@ class CollisionChecker:
         p.resetBasePositionAndOrientation(probe, tuple(hand[:3, 3]), matrix_quat(hand[:3, :3]),
                                           physicsClientId=cid)
         try:
-            boxes = {link: p.getAABB(probe, link, physicsClientId=cid) for link in self.probe_links}
+            boxes = {link: p.getAABB(probe, link, cid) for link in self.probe_links}
             near = self._near_bodies(*_union(boxes.values()), margin)
             for name, body in w.bodies.items():
                 if body not in near or name in ignore:
                     continue
-                body_box = p.getAABB(body, physicsClientId=cid)
+                body_box = p.getAABB(body, -1, cid)
                 for link in self._links_near(boxes, body_box, margin, self.probe_links):
                     if p.getClosestPoints(probe, body, margin, linkIndexA=link, physicsClientId=cid):
                         return name
