@@ -81,23 +81,34 @@ def _perspective(fov_deg: float, near: float, far: float) -> list[float]:
             0, 0, 2 * far * near / (near - far), 0]
 
 
+def _quat(yaw: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+
+MAX_LINKS = 60                   # boxes per multibody (Bullet's own limit is higher)
+
+
 class SceneRenderer(BulletClient):
     """A robot-free copy of a scene's geometry in its own pybullet client, for height maps.
 
-    One client can serve scene after scene: `reload(spec)` swaps the bodies (~1 ms for a
-    cluttered scene, against ~2-20 ms for a new client on a loaded machine) and renders what
-    a fresh renderer of `spec` renders, pixel for pixel (tests/test_heuristics_oneview.py).
-    The bodies have no collision shape (nothing here collides) and share one visual shape
-    per box size: PyBullet never frees a visual shape, so reuse also bounds the memory."""
+    One client serves scene after scene: `reload(spec)` swaps the geometry and renders what a
+    fresh renderer of `spec` renders, pixel for pixel, and what the separate bodies of the
+    first version rendered (tests/test_heuristics_oneview.py). A new client per problem cost
+    2-20 ms on a loaded machine; PyBullet's createMultiBody is ~0.15 ms a call, so the whole
+    scene is one body (a shapeless base at the origin, every box a fixed link at its pose:
+    composing with the identity is exact): ~0.3 ms a reload. Nothing here collides, so the
+    links have no collision shape, and a box size's visual shape is made once (PyBullet
+    never frees one)."""
 
     def __init__(self, spec=None) -> None:
         self.connect()
         self.spec = None
-        self.bodies: dict[str, int] = {}
         self.sizes: dict[str, tuple[float, float, float]] = {}
         self.bottoms: dict[str, float] = {}
         self.poses: dict[str, tuple[float, float, float, float]] = {}
         self.loads = 0
+        self._static: list[tuple[tuple, tuple, float]] = []     # tables, obstacles: (size, centre, yaw)
+        self._bodies: list[int] = []
         self._shapes: dict[tuple[float, ...], int] = {}
         near, far = CAMERA_DISTANCE - DEPTH_ABOVE, CAMERA_DISTANCE + DEPTH_BELOW
         self._near, self._far = near, far
@@ -108,48 +119,57 @@ class SceneRenderer(BulletClient):
 
     def reload(self, spec) -> None:
         """Hold scene `spec` instead of the current one (as World.reload)."""
-        for body in self.bodies.values():
-            p.removeBody(body, physicsClientId=self.cid)
         self.spec = spec
         self.loads += 1
-        self.bodies, self.sizes, self.bottoms = {}, {}, {}
-        for t in spec.tables:
-            self._add(t.name, t.size, (t.center[0], t.center[1], t.size[2] / 2), 0.0)
-        for o in spec.obstacles:
-            z = spec.bottom(o)
-            self._add(o.name, o.size, (o.pose[0], o.pose[1], z + o.size[2] / 2), o.pose[2])
-        for b in spec.boxes:
-            z = spec.bottom(b)
-            self._add(b.name, b.size, (b.pose[0], b.pose[1], z + b.size[2] / 2), b.pose[2])
-            self.bottoms[b.name] = z
+        self._static = [(tuple(t.size), (t.center[0], t.center[1], t.size[2] / 2), 0.0) for t in spec.tables]
+        self._static += [(tuple(o.size), (o.pose[0], o.pose[1], spec.bottom(o) + o.size[2] / 2), o.pose[2])
+                         for o in spec.obstacles]
+        self.sizes = {b.name: tuple(b.size) for b in spec.boxes}
+        self.bottoms = {b.name: spec.bottom(b) for b in spec.boxes}
         self.poses = {b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
+        self._build()
 
     def show(self, spec) -> None:
         """Make sure the renderer holds `spec` (the same object): reload only on a change."""
         if self.spec is not spec:
             self.reload(spec)
 
-    def _add(self, name, size, center, yaw) -> None:
+    def _shape(self, size) -> int:
         half = tuple(s / 2 for s in size)
         vis = self._shapes.get(half)
         if vis is None:
             vis = self._shapes[half] = p.createVisualShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.cid)
-        self.bodies[name] = p.createMultiBody(0, -1, vis, basePosition=center,
-                                              baseOrientation=(0, 0, math.sin(yaw / 2), math.cos(yaw / 2)),
-                                              physicsClientId=self.cid)
-        self.sizes[name] = tuple(size)
+        return vis
+
+    def _build(self) -> None:
+        for body in self._bodies:
+            p.removeBody(body, physicsClientId=self.cid)
+        items = self._static + [(self.sizes[n], (x, y, z), yaw) for n, (x, y, z, yaw) in self.poses.items()]
+        self._bodies = []
+        for k in range(0, len(items), MAX_LINKS):
+            chunk = items[k:k + MAX_LINKS]
+            n = len(chunk)
+            self._bodies.append(p.createMultiBody(
+                0, -1, -1, linkMasses=[0.0] * n, linkCollisionShapeIndices=[-1] * n,
+                linkVisualShapeIndices=[self._shape(size) for size, _, _ in chunk],
+                linkPositions=[c for _, c, _ in chunk], linkOrientations=[_quat(yaw) for _, _, yaw in chunk],
+                linkInertialFramePositions=[(0.0, 0.0, 0.0)] * n,
+                linkInertialFrameOrientations=[(0.0, 0.0, 0.0, 1.0)] * n, linkParentIndices=[0] * n,
+                linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[(0.0, 0.0, 1.0)] * n,
+                physicsClientId=self.cid))
 
     def sync(self, box_poses, hidden: tuple[str, ...] = ()) -> None:
         """Move the boxes to a world's poses {name: (x, y, z_centre, yaw)}; `hidden` ones go away."""
+        changed = False
         for name, pose in box_poses.items():
             x, y, z, yaw = pose
             if name in hidden:
                 x, y, z = 0.0, 0.0, -50.0
             if self.poses.get(name) != (x, y, z, yaw):
-                p.resetBasePositionAndOrientation(self.bodies[name], (x, y, z),
-                                                  (0, 0, math.sin(yaw / 2), math.cos(yaw / 2)),
-                                                  physicsClientId=self.cid)
                 self.poses[name] = (x, y, z, yaw)
+                changed = True
+        if changed:
+            self._build()
 
     def height_maps(self, obj: str) -> np.ndarray:
         """(2, RES, RES) float32 heights around box `obj`, in its frame (module docstring)."""

@@ -21,27 +21,39 @@ same layouts). Architecture (mirrored exactly by train.py):
 """
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 MODELS = Path(__file__).resolve().parent.parent / "data" / "models"
 EMBED = 64
 HEAD_HIDDEN = (96, 48)            # the shared direction head (feature version 2)
 
 
+@functools.lru_cache(maxsize=16)
+def _im2col_index(n: int, c: int, h: int, w: int) -> np.ndarray:
+    """Flat indices into the zero-padded (n, c, h+2, w+2) input of the (n*h*w, c*9) im2col
+    matrix: one gather instead of sliding_window_view + transpose + copy (~4x faster, and
+    the very same matrix, so the same product)."""
+    nn_, yy, xx, cc, dy, dx = np.meshgrid(np.arange(n), np.arange(h), np.arange(w), np.arange(c), np.arange(3),
+                                          np.arange(3), indexing="ij")
+    idx = ((nn_ * c + cc) * (h + 2) + yy + dy) * (w + 2) + xx + dx
+    return idx.reshape(n * h * w, c * 9)
+
+
 def conv3x3_relu_pool(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x (N, C, H, W) -> maxpool2(relu(conv3x3(x, w) + b)), (N, O, H/2, W/2)."""
     n, c, h, wd = x.shape
-    xp = np.pad(x, ((0, 0), (0, 0), (1, 1), (1, 1)))
-    win = sliding_window_view(xp, (3, 3), axis=(2, 3))              # (N, C, H, W, 3, 3)
-    cols = win.transpose(0, 2, 3, 1, 4, 5).reshape(n * h * wd, c * 9)
-    out = cols @ w.reshape(w.shape[0], -1).T + b                     # (N*H*W, O)
-    out = np.maximum(out, 0.0).reshape(n, h // 2, 2, wd // 2, 2, -1).max(axis=(2, 4))
-    return out.transpose(0, 3, 1, 2)                                 # (N, O, H/2, W/2)
+    xp = np.zeros((n, c, h + 2, wd + 2), dtype=x.dtype)
+    xp[:, :, 1:-1, 1:-1] = x
+    cols = xp.reshape(-1)[_im2col_index(n, c, h, wd)]
+    out = (cols @ w.reshape(w.shape[0], -1).T + b).reshape(n, h // 2, 2, wd // 2, 2, -1)
+    # the max of the four before the ReLU: both are exact and commute, a quarter of the work
+    out = np.maximum(np.maximum(out[:, :, 0, :, 0], out[:, :, 0, :, 1]), np.maximum(out[:, :, 1, :, 0], out[:, :, 1, :, 1]))
+    return np.maximum(out, 0.0).transpose(0, 3, 1, 2)                  # (N, O, H/2, W/2)
 
 
 def _sigmoid(z: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 from treetamp.heuristics import reach as RC
 from treetamp.heuristics.approach import APPROACH_HEIGHTS, APPROACH_NONE, APPROACH_STEPS, APPROACH_WIDTHS, N_APPROACH
 from treetamp.streams import grasps as G
-from treetamp.streams.pick import REACH
+from treetamp.streams.pick import REACH, RING_MIN, SIDE_SPREAD, YAW_SPREAD
 from treetamp.world import robot as R
 from treetamp.world.types import DIRECTIONS, Direction
 
@@ -49,10 +49,20 @@ def grasp_geometry(size: tuple[float, float, float]) -> tuple:
 
 
 def _terms(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
-    """(N, M) the per-rectangle terms of reach.over_length (same operations, b per row)."""
-    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))
+    """(N, M) the per-rectangle terms of reach.over_length (b per row). A segment whose
+    bounding box stays farther than the rectangle's circumradius (+1 um) from its centre
+    cannot meet it: its term is 0.0 there too (hi <= lo by far more than rounding), so only
+    the other pairs are computed, with the same operations on the same numbers."""
+    out = np.zeros((len(a), len(rects)))
+    cx, cy, hx, hy, yaw = (rects[:, i] for i in range(5))
     c, s = np.cos(yaw), np.sin(yaw)
-    ax, ay, bx, by = (v[:, None] for v in (a[:, 0], a[:, 1], b[:, 0], b[:, 1]))
+    rad = np.hypot(hx + grow, hy + grow) + 1e-6
+    lx, hx_, ly, hy_ = (f(a[:, k], b[:, k])[:, None] for k in (0, 1) for f in (np.minimum, np.maximum))
+    i, j = np.nonzero((lx - rad <= cx) & (cx <= hx_ + rad) & (ly - rad <= cy) & (cy <= hy_ + rad))
+    if len(i) == 0:
+        return out
+    c, s, cx, cy, hx, hy = c[j], s[j], cx[j], cy[j], hx[j], hy[j]
+    ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
     p0 = (c * (ax - cx) + s * (ay - cy), -s * (ax - cx) + c * (ay - cy))
     p1 = (c * (bx - cx) + s * (by - cy), -s * (bx - cx) + c * (by - cy))
     lo, hi = np.zeros(p0[0].shape), np.ones(p0[0].shape)
@@ -65,7 +75,8 @@ def _terms(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float) -> np.n
         lo = np.maximum(lo, np.where(flat, np.where(inside, 0.0, 1.0), np.minimum(t0, t1)))
         hi = np.minimum(hi, np.where(flat, np.where(inside, 1.0, 0.0), np.maximum(t0, t1)))
     seg = np.hypot(p1[0] - p0[0], p1[1] - p0[1])
-    return np.maximum(hi - lo, 0.0) * seg
+    out[i, j] = np.maximum(hi - lo, 0.0) * seg
+    return out
 
 
 def _over(a: np.ndarray, b: np.ndarray, rects: np.ndarray) -> np.ndarray:
@@ -136,6 +147,79 @@ def approach_features(size, bottom: float, env: RC.Surroundings) -> np.ndarray:
     return out
 
 
+# ring_candidates' grid steps: the same expressions, so the same numbers
+_U_R = (np.arange(RC.N_RADII) + 0.5) / RC.N_RADII
+_U_A = 2 * (np.arange(RC.N_ANGLES) + 0.5) / RC.N_ANGLES - 1
+_DYAW = (2 * (np.arange(RC.N_YAWS) + 0.5) / RC.N_YAWS - 1) * YAW_SPREAD
+
+
+def _rings(geo, bottom: float) -> dict[int, tuple]:
+    """reach.ring_candidates of every direction that has one, {di: (bases, rr, |off|,
+    shoulders)}: the per-direction scalars as there, the element-wise work on all rows."""
+    dirs, r_, o_, c_ = [], [], [], []
+    for di, d in enumerate(DIRECTIONS):
+        tcp = geo[di][0]
+        if tcp is None:
+            continue
+        dz = bottom + tcp[2] - R.SHOULDER_Z
+        if abs(dz) >= REACH:
+            continue
+        r_max = math.sqrt(REACH ** 2 - dz ** 2)
+        if r_max <= RING_MIN:
+            continue
+        if d is Direction.PZ:
+            centre, spread = 0.0, math.pi
+        else:
+            n = d.normal
+            centre, spread = math.atan2(n[1], n[0]), SIDE_SPREAD
+        dirs.append(di)
+        r_.append(RING_MIN + _U_R * (r_max - RING_MIN))
+        o_.append(_U_A * spread)
+        c_.append(centre)
+    if not dirs:
+        return {}
+    ny, na = RC.N_YAWS, RC.N_ANGLES
+    rr = np.repeat(np.concatenate(r_), na * ny)                                # meshgrid(r, off, dyaw, ij)
+    oo = np.concatenate([np.tile(np.repeat(o, ny), RC.N_RADII) for o in o_])
+    yy = np.tile(_DYAW, len(dirs) * RC.N_RADII * na)
+    th = _rows(c_) + oo
+    tcp = np.concatenate([np.broadcast_to(geo[di][0], (RC.N_GRID, 3)) for di in dirs])
+    sx, sy = tcp[:, 0] + rr * np.cos(th), tcp[:, 1] + rr * np.sin(th)
+    yaw = th + math.pi + yy
+    mx, my = R.MOUNT_XY
+    x = sx - (np.cos(yaw) * mx - np.sin(yaw) * my)
+    y = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
+    bases, sh, aoff = np.stack([x, y, yaw], axis=1), np.stack([sx, sy], axis=1), np.abs(oo)
+    ng = RC.N_GRID
+    return {di: (bases[i * ng:(i + 1) * ng], rr[i * ng:(i + 1) * ng], aoff[i * ng:(i + 1) * ng],
+                 sh[i * ng:(i + 1) * ng]) for i, di in enumerate(dirs)}
+
+
+def _overlaps(bases: np.ndarray, rects: np.ndarray, half: float = RC.FOOT_HALF) -> np.ndarray:
+    """reach.overlaps, the separating-axis test run only for the pairs whose centres are
+    closer than both circumradii + 5 cm: the others are apart by far more than rounding."""
+    out = np.zeros(len(bases), dtype=bool)
+    if len(rects) == 0 or len(bases) == 0:
+        return out
+    reach_ = half * math.sqrt(2) + np.hypot(rects[:, 2], rects[:, 3]) + 0.05
+    i, j = np.nonzero(np.hypot(rects[None, :, 0] - bases[:, :1], rects[None, :, 1] - bases[:, 1:2]) <= reach_)
+    if len(i) == 0:
+        return out
+    bx, by, byaw = (bases[i, k] for k in range(3))
+    rx, ry, hx, hy, ryaw = (rects[j, k] for k in range(5))
+    dx, dy = rx - bx, ry - by
+    sep = np.zeros(dx.shape, dtype=bool)
+    for yaw in (byaw, ryaw):
+        for k in range(2):
+            a = yaw + k * math.pi / 2
+            ax, ay = np.cos(a), np.sin(a)
+            rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
+            rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
+            sep |= np.abs(dx * ax + dy * ay) > rb + rr
+    out[i[~sep]] = True
+    return out
+
+
 def _rows(per_direction, n: int = RC.N_GRID) -> np.ndarray:
     return np.repeat(np.asarray(per_direction, dtype=np.float64), n)
 
@@ -148,12 +232,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None) -> tuple[n
     size = tuple(box.size)
     geo = grasp_geometry(size)
     grid = np.zeros((len(DIRECTIONS), RC.N_GRID, RC.N_CANDIDATE), dtype=np.float32)
-    rings = {}
-    for di, d in enumerate(DIRECTIONS):
-        if geo[di][0] is not None:
-            ring = RC.ring_candidates(geo[di][0], bottom, d)
-            if ring is not None:
-                rings[di] = ring
+    rings = _rings(geo, bottom)
     dirs = list(rings)
     free_of: dict[int, np.ndarray] = {}
     corridors: dict[int, tuple] = {}
@@ -178,7 +257,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None) -> tuple[n
         end = tcp[:, :2] - line * np.minimum(1.0, RC.HAND_LENGTH / np.maximum(np.linalg.norm(line, axis=1),
                                                                                1e-9))[:, None]
         hr, dzr = _rows(h), _rows(dz)
-        free = ~RC.overlaps(bases, env.floor)
+        free = ~_overlaps(bases, env.floor)
         out = np.zeros((len(bases), RC.N_CANDIDATE), dtype=np.float32)
         out[:, 0] = free
         out[:, 1], out[:, 2], out[:, 3], out[:, 4] = hd, dzr, np.hypot(hd, dzr), off
