@@ -15,3 +15,10 @@ def solve(scene, policy: str = "learned", seed: int = 0, time_limit: float = 60.
     from treetamp.planner import solve as _solve
 
     return _solve(scene, policy=policy, seed=seed, time_limit=time_limit, **kwargs)
+
+
+def Session():  # noqa: N802 - reads as the class it returns
+    """A planning session for many problems in one process; see treetamp.session.Session."""
+    from treetamp.session import Session as _Session
+
+    return _Session()
