@@ -72,7 +72,7 @@ def _ompl_plan(world, a, b, free, rng_seed: int):
     from treetamp.streams.pick import BASE_RES, _base_diff, PickStreams
     from treetamp.world import floor as F, planar as P
     from treetamp.world.motion import edge_free
-    from treetamp.world.types import BaseConf
+    from treetamp.world.types import BaseConf, base_distance
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(rng_seed + 1)
     rects, foot = P.uncovered(F.floor_rects(world)), F.robot_footprint(world, world.arm)
@@ -83,7 +83,8 @@ def _ompl_plan(world, a, b, free, rng_seed: int):
         bounds.setLow(k, float(lo[k]))
         bounds.setHigh(k, float(hi[k]))
     space.setBounds(bounds)
-    space.setLongestValidSegmentFraction(0.02 / space.getMaximumExtent())
+    # OMPL's own edge resolution (1 % of the space's extent): the final check at the
+    # replay's resolution decides anyway.
     ss = og.SimpleSetup(space)
     ss.setStateValidityChecker(lambda s: bool(P.footprint_hits(
         np.array([[s.getX(), s.getY(), s.getYaw()]]), rects, foot)[0] < 0))
@@ -93,11 +94,13 @@ def _ompl_plan(world, a, b, free, rng_seed: int):
     ss.setStartAndGoalStates(st, gl)
     ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
     if not ss.solve(1.0) or not ss.haveExactSolutionPath():
-        return False, 0.0
+        return False, 0.0, ss.getLastPlanComputationTime() * 1e3, 0.0
     ss.simplifySolution()
     path = [np.array([s.getX(), s.getY(), s.getYaw()]) for s in ss.getSolutionPath().getStates()]
     ok = all(edge_free(u, v, free, _base_diff, BASE_RES) for u, v in zip(path, path[1:]))
-    return ok, float(sum(np.hypot(*(v - u)[:2]) for u, v in zip(path, path[1:])))
+    confs = [BaseConf(*map(float, q)) for q in path]
+    return (ok, sum(base_distance(u, v) for u, v in zip(confs, confs[1:])),    # as BaseTraj.length
+            ss.getLastPlanComputationTime() * 1e3, ss.getLastSimplificationTime() * 1e3)
 
 
 def worker(args) -> None:
@@ -107,11 +110,13 @@ def worker(args) -> None:
     from treetamp.world.generate import generate_scenes
     from treetamp.world.sim import World
     from treetamp.world.types import BaseConf
+    from treetamp.world import robot as R
+    from treetamp.world.motion import edge_free, interpolate, rrt_connect, shortcut
+    from treetamp.world.validate import BASE_RES, _base_diff
     try:
-        from treetamp.world.validate import BASE_RES, _base_diff
-        from treetamp.world.motion import interpolate
-    except ImportError:          # pragma: no cover
-        interpolate = None
+        from treetamp.world.floor import plan_base_path
+    except ImportError:          # the old tree has no planar planner
+        plan_base_path = None
     worlds: dict[tuple[str, int], tuple] = {}
 
     def world(family: str, si: int):
@@ -142,11 +147,32 @@ def worker(args) -> None:
                     for q in [u] + interpolate(u, v, _base_diff, BASE_RES):
                         bad += replay.collision.check(tuple(q), replay.arm, self_check=False) is not None
                 res["replay_hits"] = bad
+            if res["ok"] and plan_base_path is not None:     # untimed: did the plane answer?
+                free = lambda c: w.collision.check(tuple(c), w.arm, self_check=False) is None   # noqa: E731
+                res["planar"] = plan_base_path(w, np.array(a.as_tuple()), np.array(b.as_tuple()), w.arm, free,
+                                               _base_diff, BASE_RES) is not None
+                w.sync()
+        elif job["kind"] == "rrt":
+            # The old stream's algorithm (straight line, else RRT-Connect + shortcut) on this
+            # tree's collision checker: what the planner alone gains.
+            a, b = BaseConf(*job["a"]), BaseConf(*job["b"])
+            free = lambda c: w.collision.check(tuple(c), w.arm, self_check=False) is None   # noqa: E731
+            qa, qb = np.array(a.as_tuple()), np.array(b.as_tuple())
+            t0 = time.perf_counter()
+            ok = all(free(np.array(q.as_tuple())) for q in (a, b))
+            if ok and not edge_free(qa, qb, free, _base_diff, BASE_RES):
+                lo, hi = s._scene_bounds(a, b)
+                path = rrt_connect(qa, qb, lambda: rng.uniform(lo, hi), free, _base_diff, BASE_RES,
+                                   step_size=10.0, rng=rng, max_iterations=600)
+                ok = path is not None and bool(shortcut(path, free, _base_diff, BASE_RES, rng))
+            res = {"ms": (time.perf_counter() - t0) * 1e3, "ok": ok}
+            w.sync()
         elif job["kind"] == "ompl":
             free = lambda c: w.collision.check(tuple(c), w.arm, self_check=False) is None   # noqa: E731
             t0 = time.perf_counter()
-            ok, length = _ompl_plan(w, job["a"], job["b"], free, job["seed"])
-            res = {"ms": (time.perf_counter() - t0) * 1e3, "ok": ok, "length": length}
+            ok, length, solve_ms, simplify_ms = _ompl_plan(w, job["a"], job["b"], free, job["seed"])
+            res = {"ms": (time.perf_counter() - t0) * 1e3, "ok": ok, "length": length,
+                   "solve_ms": solve_ms, "simplify_ms": simplify_ms}
             w.sync()
         else:                                           # arm
             target = w.spec.target
@@ -163,9 +189,11 @@ def worker(args) -> None:
                         continue
                     t0 = time.perf_counter()
                     r = s.plan_arm_motion(q, conf, rng)
-                    res = {"ik": True, "ms": (time.perf_counter() - t0) * 1e3,
-                           "ok": not isinstance(r, StreamFailure),
-                           "rrt": isinstance(r, StreamFailure) or len(r.path) > 3}
+                    ok = not isinstance(r, StreamFailure)
+                    mid = r.path[1] if ok and len(r.path) == 4 else None
+                    via = mid is not None and (mid == tuple(R.READY) or (mid[1], mid[3]) == (-0.3, -2.0))
+                    res = {"ik": True, "ms": (time.perf_counter() - t0) * 1e3, "ok": ok,
+                           "via": via, "rrt": not ok or (len(r.path) > 3 and not via)}
                     break
         print(json.dumps(res), flush=True)
 
@@ -217,22 +245,27 @@ def main() -> None:
     print(f"{'':24s}{'old ms':>9s}{'new ms':>9s}   (medians; same queries, interleaved)")
     for fam in FAMILIES:
         qs = _queries(fam, args.scenes, args.seed, args.per_scene)
-        res: dict[str, list] = {"old": [], "new": [], "ompl": []}
+        res: dict[str, list] = {"old": [], "new": [], "ompl": [], "rrt": []}
         for k, (si, a, b) in enumerate(qs):
             job = {"kind": "base", "family": fam, "scene": si, "a": a, "b": b, "seed": k}
             order = (("old", old), ("new", new)) if k % 2 == 0 else (("new", new), ("old", old))
             for name, wk in order:
                 res[name].append(wk.ask(job))
+            res["rrt"].append(new.ask(dict(job, kind="rrt")))
             if with_ompl:
                 res["ompl"].append(new.ask(dict(job, kind="ompl")))
         o, n = res["old"], res["new"]
         print(f"base {fam:10s} n={len(qs):3d}   {_med([r['ms'] for r in o])} {_med([r['ms'] for r in n])}"
               f"   failures old {sum(not r['ok'] for r in o)} new {sum(not r['ok'] for r in n)}; "
               f"length old {_med([r['length'] for r in o if r['ok']])} new {_med([r['length'] for r in n if r['ok']])} m;"
-              f" new paths hitting on replay {sum(r.get('replay_hits', 0) > 0 for r in n)}")
+              f" new paths hitting on replay {sum(r.get('replay_hits', 0) > 0 for r in n)},"
+              f" answered by the plane {sum(r.get('planar', False) for r in n)}")
+        print(f"  old algorithm, new checker {_med([r['ms'] for r in res['rrt']])} ms"
+              f"   failures {sum(not r['ok'] for r in res['rrt'])}")
         if with_ompl:
             m = res["ompl"]
-            print(f"  ompl RRTConnect+simplify   {_med([r['ms'] for r in m])} ms   failures {sum(not r['ok'] for r in m)};"
+            print(f"  ompl RRTConnect+simplify   {_med([r['ms'] for r in m])} ms   (solve {_med([r['solve_ms'] for r in m])},"
+                  f" simplify {_med([r['simplify_ms'] for r in m])}) failures {sum(not r['ok'] for r in m)};"
                   f" length {_med([r['length'] for r in m if r['ok']])} m")
         arm: dict[str, list] = {"old": [], "new": []}
         for si in range(args.scenes):
@@ -243,10 +276,12 @@ def main() -> None:
                     arm[name].append(wk.ask(job))
         for name in ("old", "new"):
             rs = [r for r in arm[name] if r["ik"]]
-            st, rr = [r["ms"] for r in rs if not r["rrt"]], [r["ms"] for r in rs if r["rrt"]]
-            print(f"arm  {fam:10s} {name}: {len(rs):3d} motions, RRT needed {len(rr):3d} "
-                  f"({100 * len(rr) / max(1, len(rs)):.0f} %), failed {sum(not r['ok'] for r in rs)}; "
-                  f"median all {_med([r['ms'] for r in rs])} straight {_med(st)} with RRT {_med(rr)} ms")
+            st = [r["ms"] for r in rs if not r["rrt"] and not r.get("via")]
+            vi = [r["ms"] for r in rs if r.get("via")]
+            rr = [r["ms"] for r in rs if r["rrt"]]
+            print(f"arm  {fam:10s} {name}: {len(rs):3d} motions, straight {len(st):3d}, via posture {len(vi):3d}, "
+                  f"RRT {len(rr):3d} ({100 * len(rr) / max(1, len(rs)):.0f} %), failed {sum(not r['ok'] for r in rs)}; "
+                  f"median all {_med([r['ms'] for r in rs])}  straight {_med(st)}  via {_med(vi)}  RRT {_med(rr)} ms")
     old.close()
     new.close()
 

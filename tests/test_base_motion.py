@@ -105,15 +105,19 @@ def test_footprint_hits_matches_a_point_sample():
     hits = P.footprint_hits(poses, rects, FOOT)
     # A fine grid of points in each footprint, tested against each rectangle directly.
     g = np.linspace(-HALF * 0.999, HALF * 0.999, 25)
-    gx, gy = (v.ravel() for v in np.meshgrid(g, g))
-    for q, h in zip(poses, hits):
-        c, s = math.cos(q[2]), math.sin(q[2])
-        pts = np.column_stack([q[0] + c * gx - s * gy, q[1] + s * gx + c * gy])
-        if any(P._contains(r, pts[k:k + 1]) for r in rects for k in range(len(pts))):
-            assert h >= 0
-        else:
-            # No sample inside: either free, or an overlap thinner than the grid spacing.
-            assert h < 0 or _overlap_is_thin(q, rects[h])
+    gx, gy = (v.ravel()[None, :] for v in np.meshgrid(g, g))
+    c, s_ = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    px, py = poses[:, :1] + c * gx - s_ * gy, poses[:, 1:2] + s_ * gx + c * gy      # (N, G)
+    sampled = np.zeros(len(poses), dtype=bool)
+    for r in rects:
+        cr, sr = math.cos(r.yaw), math.sin(r.yaw)
+        lx, ly = (px - r.x) * cr + (py - r.y) * sr, -(px - r.x) * sr + (py - r.y) * cr
+        sampled |= ((np.abs(lx) <= r.hx) & (np.abs(ly) <= r.hy)).any(axis=1)
+    assert (hits[sampled] >= 0).all()
+    # No sample inside: either free, or an overlap thinner than the grid spacing.
+    for q, h in zip(poses[~sampled], hits[~sampled]):
+        assert h < 0 or _overlap_is_thin(q, rects[h])
+    assert sampled.sum() > 50 and (~sampled).sum() > 50
 
 
 def _overlap_is_thin(q, r: P.Rect) -> bool:
@@ -170,3 +174,58 @@ def test_floor_rects_and_footprint_of_the_tucked_robot():
     foot = F.robot_footprint(w, w.arm)
     assert (foot.cx, foot.cy) == (0.0, 0.0) and foot.hx == pytest.approx(0.25 + 0.004)
     w.close()
+
+
+def test_an_untucked_arm_gets_a_bounding_outline_and_a_checked_path():
+    from treetamp.world import robot as R
+    spec = generate_scenes("open", 1, 4)[0]
+    w = World(spec)
+    try:
+        w.apply_arm(R.READY)                       # hand in front of the base, outside the square
+        foot = F.robot_footprint(w, w.arm)
+        assert foot.cx + foot.hx > 0.3 and foot.hx >= 0.25 and foot.hy >= 0.25
+        s = PickStreams(w)
+        t = spec.tables[0]
+        hx = t.size[0] / 2
+        a = BaseConf(t.center[0] - hx - 0.9, t.center[1], 0.0)
+        b = BaseConf(t.center[0] + hx + 0.9, t.center[1], math.pi)
+        out = s.plan_free_motion(a, b, np.random.default_rng(0))
+        assert not isinstance(out, StreamFailure), out
+        pts = [np.array(c.as_tuple()) for c in out.waypoints]
+        for u, v in zip(pts, pts[1:]):
+            for q in interpolate(u, v, _base_diff, BASE_RES):
+                assert w.collision.check(tuple(q), R.READY, self_check=False) is None
+    finally:
+        w.close()
+
+
+def test_arm_motion_from_the_tucked_arm_is_free_and_repeatable():
+    from treetamp.streams.pick import ARM_RES, DIRECTIONS
+    from treetamp.world import robot as R
+    from treetamp.world.motion import plain_diff
+    spec = generate_scenes("open", 1, 9)[0]
+    w = World(spec)
+    try:
+        s, rng = PickStreams(w), np.random.default_rng(4)
+        done = 0
+        for d in DIRECTIONS:
+            g = s.grasp(spec.target, d)
+            if isinstance(g, StreamFailure):
+                continue
+            for _ in range(12):
+                q = s.base_position(spec.target, g, rng.uniform(0, 1, 3))
+                conf = None if isinstance(q, StreamFailure) else s.inverse_kinematics(spec.target, g, q, rng)
+                if conf is None or isinstance(conf, StreamFailure):
+                    continue
+                tr = s.plan_arm_motion(q, conf, np.random.default_rng(1))
+                assert tr == s.plan_arm_motion(q, conf, np.random.default_rng(1))
+                assert not isinstance(tr, StreamFailure) and tr.path[0] == R.TUCKED
+                pts = [np.array(c) for c in tr.path[:-1]]       # the approach may touch the target
+                for u, v in zip(pts, pts[1:]):
+                    for c in interpolate(u, v, plain_diff, ARM_RES):
+                        assert w.collision.check(q.as_tuple(), tuple(c), fingers=R.FINGER_OPEN) is None
+                done += 1
+                break
+        assert done >= 2
+    finally:
+        w.close()

@@ -17,7 +17,7 @@ import pybullet as p
 from treetamp.streams import grasps as G
 from treetamp.world import robot as R
 from treetamp.world.floor import plan_base_path
-from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut
+from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
 from treetamp.world.sim import World, base_matrix, pose_matrix
 from treetamp.world.types import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
                                   StreamFailure, angle_diff, base_distance, joint_distance)
@@ -277,7 +277,8 @@ class PickStreams:
     @_stream("plan-arm-motion")
     def plan_arm_motion(self, q: BaseConf, arm_conf: ArmConf, rng: np.random.Generator
                         ) -> ArmTraj | StreamFailure:
-        """Current arm -> pre-grasp (straight if free, else RRT-Connect) -> grasp (straight)."""
+        """Current arm -> pre-grasp (straight if free, else through a lifted or the ready
+        posture, else RRT-Connect) -> grasp (straight)."""
         base = q.as_tuple()
         start = np.array(self.world.arm)
         pre, goal = np.array(arm_conf.pregrasp), np.array(arm_conf.joints)
@@ -286,9 +287,14 @@ class PickStreams:
         hit = self.cc.check(base, tuple(start), fingers=R.FINGER_OPEN)
         if hit:
             return StreamFailure("plan-arm-motion", "collision", f"start configuration hits {hit}")
+        # From the tucked arm the straight line to a pre-grasp fails ~90 % of the time (the
+        # folded links sweep through the base or the table edge: benchmarks/bench_motion.py);
+        # lifting the arm over the base first at its current heading, or going through the
+        # ready posture, serves about 2/3 of those at a fraction of RRT-Connect's cost.
+        up = np.array([start[0], -0.3, 0.0, -2.0, 0.0, 1.8, 0.785])
         if edge_free(start, pre, free, plain_diff, ARM_RES):
             path = [start, pre]
-        else:
+        elif (path := via_path(start, pre, (up, np.array(R.READY)), free, plain_diff, ARM_RES)) is None:
             path = rrt_connect(start, pre, lambda: rng.uniform(lo, hi), free, plain_diff, ARM_RES,
                                step_size=6.0, rng=rng, max_iterations=300)
             if path is None:

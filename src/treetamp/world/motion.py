@@ -38,6 +38,16 @@ def edge_free(a: Conf, b: Conf, free: Callable[[Conf], bool], diff: Diff,
     return all(free(pts[i]) for i in order)
 
 
+def via_path(start: Conf, goal: Conf, vias: Sequence[Conf], free: Callable[[Conf], bool], diff: Diff,
+             resolution: np.ndarray) -> list[Conf] | None:
+    """start -> v -> goal through the first of `vias` whose two straight edges are free: a
+    fixed intermediate posture is far cheaper than sampling where it serves."""
+    for v in vias:
+        if free(v) and edge_free(start, v, free, diff, resolution) and edge_free(v, goal, free, diff, resolution):
+            return [start, v, goal]
+    return None
+
+
 def _bisection_order(n: int) -> list[int]:
     out, seen, queue = [], set(), [(0, n - 1)]
     while queue:
