@@ -129,6 +129,7 @@ def test_skeletons_are_the_same_on_the_subprocess_path(cache_home, monkeypatch):
     plain = generate_skeletons(d, s, problem, k=10)
     assert [(sk.operators, sk.cost) for sk in fast.skeletons] == \
         [(sk.operators, sk.cost) for sk in plain.skeletons]
+    assert fast.planner_calls > 1        # the doubling loop, with output.sas reused
     assert (fast.planner_calls, fast.plans_seen, fast.exhausted, fast.rejected) == \
         (plain.planner_calls, plain.plans_seen, plain.exhausted, plain.rejected)
 

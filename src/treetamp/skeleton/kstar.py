@@ -106,7 +106,18 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
         deadline = time.monotonic() + timeout_s
         # The translator and the search binary directly: the package's Python driver around
         # them costs another interpreter start.
-        translated = _translate_in_process(build, work) if in_process else None
+        # The doubling loop asks the same question with a larger k: translate it once.
+        sas_key = plancache.make_key(planner_id() + ";output.sas", "", 0, domain_pddl,
+                                     problem_pddl)
+        sas = plancache.get_translation(sas_key) if in_process else None
+        translated = None
+        if sas is not None:
+            (work / "output.sas").write_text(sas)
+            translated = 0, "translator: output.sas of the same text, reused\n"
+        elif in_process:
+            translated = _translate_in_process(build, work)
+            if translated is not None and translated[0] == 0:
+                plancache.put_translation(sas_key, (work / "output.sas").read_text())
         if translated is not None:
             code, out = translated
         else:

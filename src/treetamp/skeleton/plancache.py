@@ -9,8 +9,9 @@ stored.
 
 Disk entries live under $XDG_CACHE_HOME/treetamp/kstar (default ~/.cache/treetamp/kstar), one
 small JSON file per key, written atomically so that parallel workers may share it. A file that
-cannot be read or does not carry its own key is a miss. TREETAMP_NO_CACHE=1 turns off both the
-memory and the disk cache.
+cannot be read or does not carry its own key is a miss. The translator's output.sas is kept
+in memory for a few texts, since the doubling loop asks K* the same question with a larger k.
+TREETAMP_NO_CACHE=1 turns off all of it: memory, disk and output.sas reuse.
 """
 from __future__ import annotations
 
@@ -29,7 +30,9 @@ except ImportError:
 FORMAT = 1                   # bump when the stored layout or what the key covers changes
 MEMORY_ENTRIES = 512
 DISK_ENTRIES = 2000          # past this, a write drops the least recently written tenth
+TRANSLATIONS = 8             # output.sas texts kept for the doubling loop's next call
 _memory: OrderedDict[str, dict[str, Any]] = OrderedDict()
+_translations: OrderedDict[str, str] = OrderedDict()
 _memory_lock = threading.Lock()
 
 
@@ -94,9 +97,29 @@ def put(key: str, entry: dict[str, Any]) -> None:
     _prune(directory)
 
 
+def get_translation(key: str) -> str | None:
+    """output.sas of a text translated before in this process (memory only: it is large
+    and cheap to remake, and only the doubling loop asks for it again)."""
+    if not enabled():
+        return None
+    with _memory_lock:
+        return _translations.get(key)
+
+
+def put_translation(key: str, sas: str) -> None:
+    if not enabled():
+        return
+    with _memory_lock:
+        _translations[key] = sas
+        _translations.move_to_end(key)
+        while len(_translations) > TRANSLATIONS:
+            _translations.popitem(last=False)
+
+
 def clear_memory() -> None:
     with _memory_lock:
         _memory.clear()
+        _translations.clear()
 
 
 def _remember(key: str, entry: dict[str, Any]) -> None:
