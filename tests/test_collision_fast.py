@@ -47,7 +47,7 @@ def _set_robot_plainly(w: World, base, arm, fingers) -> None:
     if fingers is not None:
         for j in w.model.finger_joints:
             p.resetJointState(w.robot, j, fingers, physicsClientId=w.cid)
-    w.__dict__.pop("_sim_robot", None)      # moved behind set_robot's back: it must not trust its memory
+    w._sim_robot = None      # moved behind set_robot's back: it must not trust its memory
 
 
 def ref_hits(w: World, base, arm, ignore=(), fingers=None, self_check=True) -> list[str]:

@@ -88,6 +88,7 @@ class World(BulletClient):
         urdf = R.robot_urdf_path(visual_robot)
         self.robot = p.loadURDF(urdf, useFixedBase=True, physicsClientId=self.cid)
         self.model = R.robot_model(p, self.robot, urdf, self.cid)
+        self._sim_robot = None          # what set_robot last put in the simulator
         self.urdf_text, self.chain = _chain(urdf)
         self.ik = ArmIK(self.chain, self.model.lower, self.model.upper)
         # A free-floating hand for cheap grasp checks, parked far below the floor.
@@ -160,7 +161,7 @@ class World(BulletClient):
         so it remembers what it set and skips a reset that would change nothing: a base
         planner moves only the base, an arm planner only the arm, and each reset that moves
         the robot costs ~5 us (forward kinematics and broad-phase boxes of every link)."""
-        last = self.__dict__.get("_sim_robot")     # (base, arm, fingers) last set, None at first
+        last = self._sim_robot              # (base, arm, fingers) last set, None at first
         base = (float(base[0]), float(base[1]), float(base[2]))
         arm = tuple(map(float, arm))
         if fingers is not None:
