@@ -166,6 +166,23 @@ class Layer:
         return ~(lo < hi - 1e-12).any(axis=1)
 
 
+    def clear_fraction(self, p: np.ndarray, q: np.ndarray) -> float:
+        """How far (0..1) along p -> q the segment stays out of every polygon's interior."""
+        if not len(self.names):
+            return 1.0
+        num = (self.d - TOL - self.n @ p).ravel()
+        den = (q - p) @ self.nt
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = num / den
+        n_poly, k = self.d.shape
+        enter = np.where(den < -1e-15, t, -np.inf)
+        leave = np.where(den > 1e-15, t, np.where((np.abs(den) <= 1e-15) & (num <= 0), -np.inf, np.inf))
+        lo = np.maximum(enter.reshape(n_poly, k).max(axis=1), 0.0)
+        hi = np.minimum(leave.reshape(n_poly, k).min(axis=1), 1.0)
+        hit = lo < hi - 1e-12
+        return float(lo[hit].min()) if hit.any() else 1.0
+
+
 def footprint_hits(poses: np.ndarray, rects: tuple[Rect, ...], foot: Footprint) -> np.ndarray:
     """(N,) index of the first rectangle each pose's footprint overlaps, -1 where free
     (separating axes of two rectangles; touching counts as free)."""
@@ -234,7 +251,8 @@ def plan(start, goal, rects: tuple[Rect, ...], foot: Footprint) -> PlanarPath | 
     found = _astar(pts, free, layers)
     if found is None:
         return PlanarFailure("no-path", "", f"no translate-turn-translate path among {len(rects)} obstacles")
-    return _to_path(pts, found, a0, turn)
+    path = _to_path(pts, found, a0, turn)
+    return _spread_turns(path, layers[1]) if len(layers) == 3 else path
 
 
 def _astar(pts: np.ndarray, free: np.ndarray, layers: list[Layer]) -> list[tuple[int, int]] | None:
@@ -312,6 +330,63 @@ def _to_path(pts: np.ndarray, states: list[tuple[int, int]], a0: float, turn: fl
         out.append((float(p[0]), float(p[1]), yaw))
     way = [(float(x), float(y), wrap(a)) for x, y, a in _dedupe_poses(out)]
     return PlanarPath(tuple(way), length)
+
+
+TURN_RUN = 0.02 / 0.05      # m of travel per rad of turn at which turning costs no extra check
+
+
+def _spread_turns(path: PlanarPath, disc: Layer) -> PlanarPath:
+    """Spread a turn made in place over the neighbouring straight runs, as far as their disc
+    stays free: the replay checks max(distance, turn) steps per edge, not their sum, so a
+    turn made while driving is checked (nearly) for free."""
+    way = list(path.waypoints)
+    k = 0
+    while k < len(way) - 1:
+        j = k
+        while j + 1 < len(way) and way[j + 1][:2] == way[k][:2]:
+            j += 1
+        if j == k:
+            k += 1
+            continue
+        p = np.array(way[k][:2])
+        turn = sum(wrap(way[m + 1][2] - way[m][2]) for m in range(k, j))
+        need = TURN_RUN * abs(turn)
+        fwd = bwd = 0.0
+        if j + 1 < len(way):
+            q = np.array(way[j + 1][:2])
+            fwd = min(need, disc.clear_fraction(p, q) * float(np.hypot(*(q - p))))
+        r = np.array(way[k - 1][:2]) if k else p
+        if k:
+            bwd = min(need - fwd, disc.clear_fraction(p, r) * float(np.hypot(*(r - p))))
+        if fwd + bwd <= 1e-6:
+            k = j + 1
+            continue
+        a0, a1 = way[k][2], way[k][2] + turn
+        mid = a0 + turn * bwd / (fwd + bwd)
+        new: list[tuple[float, float, float]] = []
+        if bwd > 1e-9:
+            u = p + (r - p) / float(np.hypot(*(r - p))) * bwd
+            new.append((float(u[0]), float(u[1]), a0))
+        new.append((float(p[0]), float(p[1]), mid if bwd > 1e-9 else a0))
+        if fwd > 1e-9:
+            u = p + (q - p) / float(np.hypot(*(q - p))) * fwd
+            new.append((float(u[0]), float(u[1]), a1))
+        else:
+            new.append((float(p[0]), float(p[1]), a1))
+        new = _split_turns(new)
+        way[k:j + 1] = [(x, y, wrap(a)) for x, y, a in new]
+        k += len(new)
+    return PlanarPath(tuple(_dedupe_poses(way)), path.length)
+
+
+def _split_turns(poses: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    """Extra waypoints so no step turns by more than MAX_TURN_STEP (yaws unwrapped)."""
+    out = [poses[0]]
+    for x, y, a in poses[1:]:
+        px, py, pa = out[-1]
+        n = max(1, math.ceil(abs(a - pa) / MAX_TURN_STEP - 1e-9))
+        out += [(px + (x - px) * m / n, py + (y - py) * m / n, pa + (a - pa) * m / n) for m in range(1, n + 1)]
+    return out
 
 
 def _dedupe(xy: list[np.ndarray]) -> list[np.ndarray]:
