@@ -138,6 +138,13 @@ def breakdown(args) -> None:
            "print(time.perf_counter()-t)")
     imports = [float(_run([py, "-B", "-c", imp])) for _ in range(reps)]
     print(f"  translator imports (in it)     {statistics.median(imports) * 1e3:6.1f} ms")
+    load = ("import time; from pathlib import Path; from treetamp.skeleton import fdtranslate;"
+            f" t=time.perf_counter(); fdtranslate._Translator(Path({str(build / 'translate')!r}));"
+            " print(time.perf_counter()-t)")
+    loads = [float(_run([py, "-c", load], env={**os.environ, "PYTHONPATH": str(SRC)}))
+             for _ in range(reps)]
+    print(f"  in-process translator load     {statistics.median(loads) * 1e3:6.1f} ms"
+          " (once per process)")
     print(f"  downward --version             {med(lambda: _run([str(build / 'downward'), '--version'])):6.1f} ms")
     domain = load_domain(DATA / "pick_domain.pddl")
     sfile = load_streams(DATA / "pick_stream.pddl", domain)
@@ -204,9 +211,11 @@ def _timed(f, n: int) -> list[float]:
     return out
 
 
-def _run(cmd: list[str], cwd: Path | None = None, stdin: Path | None = None) -> str:
+def _run(cmd: list[str], cwd: Path | None = None, stdin: Path | None = None,
+         env: dict[str, str] | None = None) -> str:
     with open(stdin) if stdin else open(os.devnull) as f:
-        return subprocess.run(cmd, cwd=cwd, stdin=f, capture_output=True, text=True).stdout
+        return subprocess.run(cmd, cwd=cwd, stdin=f, capture_output=True, text=True,
+                              env=env).stdout
 
 
 def main() -> None:
