@@ -104,8 +104,6 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
                   f"dump_plan_files=false, json_file_to_dump=plans.json)")
         build = _build_dir()
         deadline = time.monotonic() + timeout_s
-        # The translator and the search binary directly: the package's Python driver around
-        # them costs another interpreter start.
         # The doubling loop asks the same question with a larger k: translate it once.
         sas_key = plancache.make_key(planner_id() + ";output.sas", "", 0, domain_pddl,
                                      problem_pddl)
@@ -121,6 +119,8 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
         if translated is not None:
             code, out = translated
         else:
+            # The script and the search binary directly: the package's Python driver around
+            # them costs another interpreter start.
             code, out = _process([sys.executable, "-B", str(build / "translate" / "translate.py"),
                                   "domain.pddl", "problem.pddl", "--sas-file", "output.sas"],
                                  work, None, deadline, timeout_s)
