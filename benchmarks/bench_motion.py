@@ -12,7 +12,10 @@ new side by side.
   replayed by world/validate's own densify-and-check (margin 0) and counted if it hits.
 - arm: for each grasp direction a base from sample-base-position with IK there, then
   plan-arm-motion from the tucked arm; how often the straight line to the pre-grasp fails
-  (RRT-Connect needed), the cost with and without it, and RRT failures.
+  and a via posture or RRT-Connect is needed, the cost of each, and failures.
+- "old algorithm, new checker": the old stream code's planning (straight, else RRT-Connect
+  + shortcut) run in the new worker, to tell the planner's gain from the collision
+  checker's (world/collision.py changed beside this work).
 - ompl (new worker, when `ompl` imports): OMPL's SE(2) RRT-Connect + path simplification
   with the same exact footprint check per state (world/planar.footprint_hits), then the same
   final simulator check, on the same base queries.
@@ -101,6 +104,28 @@ def _ompl_plan(world, a, b, free, rng_seed: int):
     confs = [BaseConf(*map(float, q)) for q in path]
     return (ok, sum(base_distance(u, v) for u, v in zip(confs, confs[1:])),    # as BaseTraj.length
             ss.getLastPlanComputationTime() * 1e3, ss.getLastSimplificationTime() * 1e3)
+
+
+def _old_arm_ms(streams, q, conf, rng) -> float:
+    """The old plan-arm-motion (straight, else RRT-Connect + shortcut) on this tree's checker."""
+    import numpy as np
+    from treetamp.streams.pick import ARM_RES
+    from treetamp.world import robot as R
+    from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut
+    w, base = streams.world, q.as_tuple()
+    start, pre = np.array(w.arm), np.array(conf.pregrasp)
+    lo, hi = np.array(w.model.lower), np.array(w.model.upper)
+    free = lambda c: w.collision.check(base, tuple(c), fingers=R.FINGER_OPEN) is None   # noqa: E731
+    t0 = time.perf_counter()
+    free(start)
+    if not edge_free(start, pre, free, plain_diff, ARM_RES):
+        path = rrt_connect(start, pre, lambda: rng.uniform(lo, hi), free, plain_diff, ARM_RES,
+                           step_size=6.0, rng=rng, max_iterations=300)
+        if path is not None:
+            shortcut(path, free, plain_diff, ARM_RES, rng)
+    ms = (time.perf_counter() - t0) * 1e3
+    w.sync()
+    return ms
 
 
 def worker(args) -> None:
@@ -194,6 +219,8 @@ def worker(args) -> None:
                     via = mid is not None and (mid == tuple(R.READY) or (mid[1], mid[3]) == (-0.3, -2.0))
                     res = {"ik": True, "ms": (time.perf_counter() - t0) * 1e3, "ok": ok,
                            "via": via, "rrt": not ok or (len(r.path) > 3 and not via)}
+                    if plan_base_path is not None:            # new tree: the old algorithm too
+                        res["old_alg_ms"] = _old_arm_ms(s, q, conf, np.random.default_rng(job["seed"]))
                     break
         print(json.dumps(res), flush=True)
 
@@ -265,7 +292,9 @@ def main() -> None:
         if with_ompl:
             m = res["ompl"]
             print(f"  ompl RRTConnect+simplify   {_med([r['ms'] for r in m])} ms   (solve {_med([r['solve_ms'] for r in m])},"
-                  f" simplify {_med([r['simplify_ms'] for r in m])}) failures {sum(not r['ok'] for r in m)};"
+                  f" simplify {_med([r['simplify_ms'] for r in m])}) failures {sum(not r['ok'] for r in m)}"
+                  f" ({sum(not r['ok'] and r['simplify_ms'] == 0 for r in m)} unsolved in 1 s, the rest hit"
+                  f" in the final check);"
                   f" length {_med([r['length'] for r in m if r['ok']])} m")
         arm: dict[str, list] = {"old": [], "new": []}
         for si in range(args.scenes):
@@ -282,6 +311,8 @@ def main() -> None:
             print(f"arm  {fam:10s} {name}: {len(rs):3d} motions, straight {len(st):3d}, via posture {len(vi):3d}, "
                   f"RRT {len(rr):3d} ({100 * len(rr) / max(1, len(rs)):.0f} %), failed {sum(not r['ok'] for r in rs)}; "
                   f"median all {_med([r['ms'] for r in rs])}  straight {_med(st)}  via {_med(vi)}  RRT {_med(rr)} ms")
+            if name == "new" and rs and "old_alg_ms" in rs[0]:
+                print(f"  old arm algorithm, new checker, same queries: median {_med([r['old_alg_ms'] for r in rs])} ms")
     old.close()
     new.close()
 

@@ -287,10 +287,11 @@ class PickStreams:
         hit = self.cc.check(base, tuple(start), fingers=R.FINGER_OPEN)
         if hit:
             return StreamFailure("plan-arm-motion", "collision", f"start configuration hits {hit}")
-        # From the tucked arm the straight line to a pre-grasp fails ~90 % of the time (the
-        # folded links sweep through the base or the table edge: benchmarks/bench_motion.py);
-        # lifting the arm over the base first at its current heading, or going through the
-        # ready posture, serves about 2/3 of those at a fraction of RRT-Connect's cost.
+        # From the tucked arm the straight line to a pre-grasp failed in 27 of 32 generated
+        # queries (the folded links sweep through the base or the table edge;
+        # benchmarks/bench_motion.py); lifting the arm over the base first at its current
+        # heading, or going through the ready posture, served 24 of those 27, at ~7 ms
+        # against ~20-25 ms for RRT-Connect + shortcut on the same checker.
         up = np.array([start[0], -0.3, 0.0, -2.0, 0.0, 1.8, 0.785])
         if edge_free(start, pre, free, plain_diff, ARM_RES):
             path = [start, pre]
