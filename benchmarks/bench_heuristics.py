@@ -108,7 +108,7 @@ def _parts(spec, w, s, pol) -> dict:
     if oneview is not None:                       # one pass: reported under "reach", grid 0
         oneview.grasp_geometry.cache_clear()      # a new scene's box sizes are new
         t0 = time.perf_counter()
-        reach, grid = oneview.view_geometry(spec, obj, RC.surroundings(spec, obj))
+        reach, grid = oneview.view_geometry(spec, obj, RC.surroundings(spec, obj), full=False)
         t["reach"], t["grid"] = time.perf_counter() - t0, 0.0
     else:
         t0 = time.perf_counter()

@@ -38,7 +38,12 @@ def test_view_geometry_equals_reference_bit_for_bit():
         for b in spec.boxes:
             reach, grid = view_geometry(spec, b.name)
             assert np.array_equal(reach, RC.target_reach_features(spec, b.name)), (spec.name, b.name)
-            assert np.array_equal(grid, RC.ring_grid(spec, b.name)), (spec.name, b.name)
+            ref = RC.ring_grid(spec, b.name)
+            assert np.array_equal(grid, ref), (spec.name, b.name)
+            reach_free, grid_free = view_geometry(spec, b.name, full=False)     # the policy's
+            free = ref[..., 0] > 0.5
+            assert np.array_equal(reach_free, reach) and np.array_equal(grid_free[free], ref[free])
+            assert not grid_free[~free].any()
 
 
 def _reference_maps(spec) -> dict[str, np.ndarray]:

@@ -291,6 +291,22 @@ def _max(a: np.ndarray, default: float) -> float:
     return float(a.max()) if a.size else default
 
 
+_CF = (np.arange(RES) + 0.5 - RES / 2) * (FINE_WINDOW / RES)       # pixel centres (m), fine
+_CC = (np.arange(RES) + 0.5 - RES / 2) * (COARSE_WINDOW / RES)     # and coarse
+
+
+def _span(c: np.ndarray, lo: float = -math.inf, hi: float = math.inf) -> slice:
+    """The pixels with lo < c < hi, as a slice: c increases, so the mask of the comparisons
+    is one run (the same pixels, ~20x cheaper than a boolean mask and np.ix_)."""
+    return slice(int(np.searchsorted(c, lo, side="right")), int(np.searchsorted(c, hi, side="left")))
+
+
+_HAND, _FING = _span(_CF, -0.11, 0.11), _span(_CF, -0.045, 0.045)
+_CENTRE = _span(_CC, -(0.5 * COARSE_WINDOW / RES + 1e-9), 0.5 * COARSE_WINDOW / RES + 1e-9)
+_BAND, _WIDE = _span(_CC, -0.3, 0.3), _span(_CC, -0.45, 0.45)
+_AROUND = _span(_CF, -0.12, 0.12)
+
+
 def direction_features(img: np.ndarray, scalars: np.ndarray) -> np.ndarray:
     """(5, N_DIR_FEATURES) summaries of the maps per direction, read off the images (so they turn
     with them): the hand's corridor, the fingers' corridor, the table edge, floor obstacles."""
@@ -298,38 +314,30 @@ def direction_features(img: np.ndarray, scalars: np.ndarray) -> np.ndarray:
     fine, coarse = img[0], img[1]
     sx, sy, sz, bottom = (float(v) for v in scalars[:4])
     out = np.zeros((5, N_DIR_FEATURES), dtype=np.float32)
-    pf, pc = FINE_WINDOW / RES, COARSE_WINDOW / RES
-    cf = (np.arange(RES) + 0.5 - RES / 2) * pf           # pixel centres (m), fine
-    cc = (np.arange(RES) + 0.5 - RES / 2) * pc
+    cf, cc = _CF, _CC
     edges = []
     for di in (1, 2, 3, 4):
         half = (sx if di in (1, 2) else sy) / 2
         f = _canonical(fine, di)
         c = _canonical(coarse, di)
-        ahead = (cf > half + 0.005) & (cf < half + 0.16)
-        hand = np.abs(cf) < 0.11
-        fing = np.abs(cf) < 0.045
-        near = (cf > half + 0.005) & (cf < half + 0.06)
-        out[di, 0] = _max(f[np.ix_(ahead, hand)], -bottom)
-        out[di, 1] = _max(f[np.ix_(ahead, fing)], -bottom)
-        out[di, 2] = _max(f[np.ix_(near, hand)], -bottom)
-        row = c[:, np.abs(cc) < 0.5 * pc + 1e-9].max(axis=1)   # the centre column of the coarse map
+        ahead = _span(cf, half + 0.005, half + 0.16)
+        near = _span(cf, half + 0.005, half + 0.06)
+        out[di, 0] = _max(f[ahead, _HAND], -bottom)
+        out[di, 1] = _max(f[ahead, _FING], -bottom)
+        out[di, 2] = _max(f[near, _HAND], -bottom)
+        row = c[:, _CENTRE].max(axis=1)                    # the centre column of the coarse map
         off = np.nonzero((cc > 0) & (row < -0.05))[0]
         edge = cc[off[0]] if len(off) else COARSE_WINDOW / 2
         edges.append(edge)
         out[di, 3] = edge
-        band = np.abs(cc) < 0.3
-        on_table = (cc > half) & (cc < edge)
-        out[di, 4] = _max(c[np.ix_(on_table, band)], -bottom)
-        beyond = (cc > edge) & (cc < edge + 1.1)
-        out[di, 5] = _max(c[np.ix_(beyond, np.abs(cc) < 0.45)], -bottom) + bottom
+        out[di, 4] = _max(c[_span(cc, half, edge), _BAND], -bottom)
+        out[di, 5] = _max(c[_span(cc, edge, edge + 1.1), _WIDE], -bottom) + bottom
         out[di, 6] = bottom
         out[di, 7] = scalars[4 + di]
     mid = RES // 2
     cen = fine[mid - 2:mid + 2, mid - 2:mid + 2]
-    around = (np.abs(cf)[:, None] < 0.12) & (np.abs(cf)[None, :] < 0.12)
     out[0, 0] = cen.max() - sz                            # something over the box (a shelf)
-    out[0, 1] = fine[around].max() - sz
+    out[0, 1] = fine[_AROUND, _AROUND].max() - sz
     out[0, 2] = cen.min() - sz
     out[0, 3] = min(edges)
     out[0, 4] = sorted(edges)[1]

@@ -134,12 +134,13 @@ def approach_features(size, bottom: float, env: RC.Surroundings) -> np.ndarray:
     col = out[side]
     col[:, 0] = _first(~tables.any(axis=2)) if tables is not None else APPROACH_STEPS[0]
     col[:, 9] = _first(floors.any(axis=2)) if floors is not None else APPROACH_NONE
+    near = {w: table(env.clutter, w) for w in APPROACH_WIDTHS}     # the heights only select rectangles
     k = 1
     for dz in APPROACH_HEIGHTS:
         for w in APPROACH_WIDTHS:
-            if len(env.clutter):
+            if near[w] is not None:
                 rising = env.clutter_top[None, None, :] > (h + dz)[:, None, None]
-                col[:, k] = _first((table(env.clutter, w) & rising).any(axis=2))
+                col[:, k] = _first((near[w] & rising).any(axis=2))
             else:
                 col[:, k] = APPROACH_NONE
             k += 1
@@ -205,17 +206,24 @@ def _overlaps(bases: np.ndarray, rects: np.ndarray, half: float = RC.FOOT_HALF) 
     i, j = np.nonzero(np.hypot(rects[None, :, 0] - bases[:, :1], rects[None, :, 1] - bases[:, 1:2]) <= reach_)
     if len(i) == 0:
         return out
-    bx, by, byaw = (bases[i, k] for k in range(3))
-    rx, ry, hx, hy, ryaw = (rects[j, k] for k in range(5))
-    dx, dy = rx - bx, ry - by
+    # The angles that depend on one side only are evaluated once per base or per rectangle
+    # (as the reference's broadcasting does) and gathered; the mixed ones per pair.
+    byaw_n, ryaw_m = bases[:, 2], rects[:, 4]
+    byaw, ryaw, hx, hy = byaw_n[i], ryaw_m[j], rects[j, 2], rects[j, 3]
+    dx, dy = rects[j, 0] - bases[i, 0], rects[j, 1] - bases[i, 1]
     sep = np.zeros(dx.shape, dtype=bool)
-    for yaw in (byaw, ryaw):
-        for k in range(2):
-            a = yaw + k * math.pi / 2
-            ax, ay = np.cos(a), np.sin(a)
-            rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
-            rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
-            sep |= np.abs(dx * ax + dy * ay) > rb + rr
+    for k in range(2):
+        a_n = byaw_n + k * math.pi / 2                       # the base's own axes
+        a = a_n[i]
+        rb = (half * (np.abs(np.cos(byaw_n - a_n)) + np.abs(np.sin(byaw_n - a_n))))[i]
+        rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
+        sep |= np.abs(dx * np.cos(a_n)[i] + dy * np.sin(a_n)[i]) > rb + rr
+    for k in range(2):
+        a_m = ryaw_m + k * math.pi / 2                       # the rectangle's axes
+        a = a_m[j]
+        rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
+        rr = (rects[:, 2] * np.abs(np.cos(ryaw_m - a_m)) + rects[:, 3] * np.abs(np.sin(ryaw_m - a_m)))[j]
+        sep |= np.abs(dx * np.cos(a_m)[j] + dy * np.sin(a_m)[j]) > rb + rr
     out[i[~sep]] = True
     return out
 
@@ -224,8 +232,12 @@ def _rows(per_direction, n: int = RC.N_GRID) -> np.ndarray:
     return np.repeat(np.asarray(per_direction, dtype=np.float64), n)
 
 
-def view_geometry(spec, obj: str, env: RC.Surroundings | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(reach.target_reach_features(spec, obj), reach.ring_grid(spec, obj)), equal to them."""
+def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
+                  full: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(reach.target_reach_features(spec, obj), reach.ring_grid(spec, obj)), equal to them.
+    full=False leaves the grid's rows of poses whose footprint is not free all zeros: the
+    base network never scores them (nn.Models.grid_probs) and reach_features looks at the
+    free poses only, so the policy skips about half of the work."""
     box = spec.box(obj)
     env = env if env is not None else RC.surroundings(spec, obj)
     bottom = spec.bottom(box)
@@ -235,100 +247,129 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None) -> tuple[n
     rings = _rings(geo, bottom)
     dirs = list(rings)
     free_of: dict[int, np.ndarray] = {}
-    corridors: dict[int, tuple] = {}
+    corridors: dict[int, np.ndarray] = {}
     if dirs:
-        ng = RC.N_GRID
-        bases = np.concatenate([rings[di][0] for di in dirs])
-        tcp = np.concatenate([np.broadcast_to(geo[di][0], (ng, 3)) for di in dirs])
-        h = [bottom + geo[di][0][2] for di in dirs]
-        dz = [hd - R.SHOULDER_Z for hd in h]
+        ng, ny = RC.N_GRID, RC.N_YAWS
+        all_bases = np.concatenate([rings[di][0] for di in dirs])
+        free_all = ~_overlaps(all_bases, env.floor)
+        rows = np.arange(len(all_bases)) if full else np.nonzero(free_all)[0]
+        block = rows // ng                                      # each row's direction, as an index into dirs
+        h = np.array([bottom + geo[di][0][2] for di in dirs])   # the reference's Python floats, exactly
+        dz = np.array([bottom + geo[di][0][2] - R.SHOULDER_Z for di in dirs])
+        tcp = np.stack([geo[di][0] for di in dirs])[block]
+        bases = all_bases[rows]
         bx, by, yaw = bases[:, 0], bases[:, 1], bases[:, 2]
         mx, my = R.MOUNT_XY
         sx, sy = bx + np.cos(yaw) * mx - np.sin(yaw) * my, by + np.sin(yaw) * mx + np.cos(yaw) * my
         sh = np.stack([sx, sy], axis=1)
         vx, vy = sx - tcp[:, 0], sy - tcp[:, 1]
         hd = np.hypot(vx, vy)
-        n0 = _rows([DIRECTIONS[di].normal[0] for di in dirs])
-        n1 = _rows([DIRECTIONS[di].normal[1] for di in dirs])
+        n0 = np.array([DIRECTIONS[di].normal[0] for di in dirs])[block]
+        n1 = np.array([DIRECTIONS[di].normal[1] for di in dirs])[block]
         off = np.abs(np.arctan2(n0 * vy - n1 * vx, n0 * vx + n1 * vy))
-        off[np.repeat([DIRECTIONS[di] is Direction.PZ for di in dirs], ng)] = 0.0
+        off[np.array([DIRECTIONS[di] is Direction.PZ for di in dirs])[block]] = 0.0
         bearing = np.arctan2(-vy, -vx) - yaw
         line = tcp[:, :2] - sh
         end = tcp[:, :2] - line * np.minimum(1.0, RC.HAND_LENGTH / np.maximum(np.linalg.norm(line, axis=1),
                                                                                1e-9))[:, None]
-        hr, dzr = _rows(h), _rows(dz)
-        free = ~_overlaps(bases, env.floor)
-        out = np.zeros((len(bases), RC.N_CANDIDATE), dtype=np.float32)
-        out[:, 0] = free
+        hr, dzr = h[block], dz[block]
+        out = np.zeros((len(rows), RC.N_CANDIDATE), dtype=np.float32)
+        out[:, 0] = free_all[rows]
         out[:, 1], out[:, 2], out[:, 3], out[:, 4] = hd, dzr, np.hypot(hd, dzr), off
         out[:, 5], out[:, 6] = np.cos(bearing), np.sin(bearing)
-        out[:, 7] = _over(sh, tcp[:, :2], env.floor[:env.n_tables])
-        out[:, 8], out[:, 9] = _corridors(sh, end, env, hr)
+        # reach_features' reach and corridors, from ring_candidates' own shoulders (one per
+        # radius and angle: row // N_YAWS). Where the shoulder recomputed from the base is the
+        # same to the bit (~65 % of the rows), so are the segments and their results; only
+        # the other rows are computed again.
+        ring_sh = np.concatenate([rings[di][3] for di in dirs])
+        ring = _ring_corridors(ring_sh[::ny], np.stack([geo[di][0][:2] for di in dirs]), h, env,
+                               np.unique(rows // ny))
+        out[:, 7:10] = ring[:, rows // ny].T
+        redo = np.nonzero((sx != ring_sh[rows, 0]) | (sy != ring_sh[rows, 1]))[0]
+        if len(redo):
+            out[redo, 7] = _over(sh[redo], tcp[redo, :2], env.floor[:env.n_tables])
+            out[redo, 8], out[redo, 9] = _corridors(sh[redo], end[redo], env, hr[redo])
         out[:, 10], out[:, 11] = hr, bottom
-        out[:, 12] = _rows([math.sqrt(max(REACH ** 2 - z ** 2, 0.0)) for z in dz])
-        rel = _rows([geo[di][1] for di in dirs]) - yaw
+        out[:, 12] = np.array([math.sqrt(max(REACH ** 2 - z ** 2, 0.0)) for z in dz])[block]
+        rel = np.array([geo[di][1] for di in dirs])[block] - yaw
         out[:, 13], out[:, 14], out[:, 15], out[:, 16] = np.cos(rel), np.sin(rel), np.cos(2 * rel), np.sin(2 * rel)
-        grid[dirs] = out.reshape(len(dirs), ng, RC.N_CANDIDATE)
-        free_of = {di: free[i * ng:(i + 1) * ng] for i, di in enumerate(dirs)}
-        corridors = _ring_corridors(rings, dirs, geo, h, env)
+        flat = np.zeros((len(all_bases), RC.N_CANDIDATE), dtype=np.float32)
+        flat[rows] = out
+        grid[dirs] = flat.reshape(len(dirs), ng, RC.N_CANDIDATE)
+        per = ng // ny
+        for i, di in enumerate(dirs):
+            free_of[di] = free_all[i * ng:(i + 1) * ng]
+            corridors[di] = np.repeat(ring[:, i * per:(i + 1) * per], ny, axis=1)
     reach = np.concatenate([_reach_rows(size, bottom, geo, rings, free_of, corridors),
                             approach_features(size, bottom, env)], axis=1)
     return reach, grid
 
 
-def _ring_corridors(rings, dirs, geo, h, env) -> dict[int, tuple]:
-    """Per direction, reach_features' reach over the tables and its two corridor tests, for
-    the ring's shoulders (one per radius and angle, from ring_candidates itself)."""
-    ny = RC.N_YAWS
-    sh = np.concatenate([rings[di][3][::ny] for di in dirs])
-    tcp = np.concatenate([np.broadcast_to(geo[di][0][:2], (len(rings[di][3][::ny]), 2)) for di in dirs])
-    line = tcp - sh
+def _ring_corridors(sh: np.ndarray, tcps: np.ndarray, h: np.ndarray, env, need: np.ndarray) -> np.ndarray:
+    """(3, len(sh)): reach_features' reach over the tables and its two corridor tests for
+    the ring's shoulders `sh` (N_GRID // N_YAWS per direction, tool points `tcps` and tool
+    heights `h` per direction), computed for the rows `need` only (0 elsewhere)."""
+    per = RC.N_GRID // RC.N_YAWS
+    out = np.zeros((3, len(sh)))
+    a, tcp = sh[need], tcps[need // per]
+    line = tcp - a
     end = tcp - line * np.minimum(1.0, RC.HAND_LENGTH / np.linalg.norm(line, axis=1))[:, None]
-    per = RC.N_GRID // ny
-    hr = np.repeat(np.asarray(h, dtype=np.float64), per)
-    over = _over(sh, tcp, env.floor[:env.n_tables])
-    low, tall = _corridors(sh, end, env, hr)
-    return {di: tuple(np.repeat(a[i * per:(i + 1) * per], ny) for a in (over, low, tall))
-            for i, di in enumerate(dirs)}
+    out[0, need] = _over(a, tcp, env.floor[:env.n_tables])
+    out[1, need], out[2, need] = _corridors(a, end, env, h[need // per])
+    return out
 
 
 def _reach_rows(size, bottom, geo, rings, free_of, corridors) -> np.ndarray:
-    """reach.reach_features from the shared pieces: the same reductions on the same subsets."""
+    """reach.reach_features from the shared pieces, the directions side by side. Exact: a
+    mean of booleans is their count over their number (integers in float64), a min is a
+    min; the reference's empty cases get its defaults."""
     out = np.zeros((len(DIRECTIONS), RC.N_RING), dtype=np.float32)
-    for di, d in enumerate(DIRECTIONS):
-        tcp = geo[di][0]
-        if tcp is None:
-            continue
-        out[di, 9] = bottom + tcp[2]
-        if di not in rings:
-            out[di, 6], out[di, 7], out[di, 12], out[di, 15], out[di, 19] = 1.5, math.pi, 1.5, 1.5, 1.5
-            continue
-        _, rr, off, _ = rings[di]
-        free = free_of[di]
-        out[di, 0] = 1.0
-        out[di, 1] = free.mean()
-        bands = np.digitize(rr, RC.RADIUS_BANDS)
-        for k in range(4):
-            m = bands == k
-            out[di, 2 + k] = free[m].mean() if m.any() else 0.0
-        out[di, 6] = rr[free].min() if free.any() else 1.5
-        if d is Direction.PZ:
-            out[di, 7], out[di, 8] = 0.0, out[di, 1]
-        else:
-            out[di, 7] = off[free].min() if free.any() else math.pi
-            out[di, 8] = free[off < math.radians(35)].mean()
-        out[di, 10] = rr.max()
-        out[di, 11] = free.reshape(RC.N_RADII, RC.N_ANGLES, RC.N_YAWS).mean(axis=(0, 2)).max()
-        over_all, low_all, tall_all = corridors[di]
-        over, low, tall = over_all[free], low_all[free], tall_all[free]
-        narrow = off[free] < math.radians(35) if d is not Direction.PZ else np.ones(len(over), bool)
-        any_free = len(over) > 0
-        out[di, 12] = over.min() if any_free else 1.5
-        out[di, 13] = (over < 0.2).mean() if any_free else 0.0
-        out[di, 14] = (over < 0.35).mean() if any_free else 0.0
-        out[di, 15] = over[narrow].min() if narrow.any() else 1.5
-        out[di, 16] = low.mean() if any_free else 0.0
-        out[di, 17] = (low & (over < 0.35)).mean() if any_free else 0.0
-        out[di, 18] = tall.mean() if any_free else 0.0
-        out[di, 19] = over[low].min() if low.any() else 1.5
+    for di in range(len(DIRECTIONS)):
+        if geo[di][0] is not None:
+            out[di, 9] = bottom + geo[di][0][2]
+            if di not in rings:
+                out[di, 6], out[di, 7], out[di, 12], out[di, 15], out[di, 19] = 1.5, math.pi, 1.5, 1.5, 1.5
+    dirs = list(rings)
+    if not dirs:
+        return out
+    free = np.stack([free_of[di] for di in dirs])
+    rr = np.stack([rings[di][1] for di in dirs])
+    off = np.stack([rings[di][2] for di in dirs])
+    over_all = np.stack([corridors[di][0] for di in dirs])
+    low_all = np.stack([corridors[di][1] for di in dirs]) > 0
+    tall_all = np.stack([corridors[di][2] for di in dirs]) > 0
+    top = np.array([DIRECTIONS[di] is Direction.PZ for di in dirs])
+
+    def frac(m, of):
+        n = of.sum(axis=1)
+        return np.where(n > 0, (m & of).sum(axis=1) / np.maximum(n, 1), 0.0)
+
+    def least(v, m, default):
+        return np.where(m.any(axis=1), np.where(m, v, np.inf).min(axis=1), default)
+
+    narrow = (off < math.radians(35)) | top[:, None]
+    o = np.zeros((len(dirs), RC.N_RING))
+    o[:, 0] = 1.0
+    o[:, 1] = free.sum(axis=1) / free.shape[1]
+    bands = np.digitize(rr, RC.RADIUS_BANDS)
+    for k in range(4):
+        o[:, 2 + k] = frac(free, bands == k)
+    o[:, 6] = least(rr, free, 1.5)
+    o[:, 7] = np.where(top, 0.0, least(off, free, math.pi))
+    with np.errstate(invalid="ignore", divide="ignore"):       # the reference's mean of nothing: nan
+        side8 = (free & (off < math.radians(35))).sum(axis=1) / (off < math.radians(35)).sum(axis=1)
+    o[:, 8] = np.where(top, o[:, 1], side8)
+    o[:, 10] = rr.max(axis=1)
+    o[:, 11] = (free.reshape(len(dirs), RC.N_RADII, RC.N_ANGLES, RC.N_YAWS).sum(axis=(1, 3))
+                / (RC.N_RADII * RC.N_YAWS)).max(axis=1)
+    o[:, 12] = least(over_all, free, 1.5)
+    o[:, 13] = frac(over_all < 0.2, free)
+    o[:, 14] = frac(over_all < 0.35, free)
+    o[:, 15] = least(over_all, free & narrow, 1.5)
+    o[:, 16] = frac(low_all, free)
+    o[:, 17] = frac(low_all & (over_all < 0.35), free)
+    o[:, 18] = frac(tall_all, free)
+    o[:, 19] = least(over_all, free & low_all, 1.5)
+    o[:, 9] = out[dirs, 9]
+    out[dirs] = o
     return out

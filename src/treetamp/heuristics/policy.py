@@ -78,7 +78,7 @@ class LearnedPolicy:
             bottom = spec.bottom(spec.box(obj))
             img = renderer.height_maps(obj)
             sc = F.target_scalars(size, bottom)
-            reach, grid = view_geometry(spec, obj, self._surroundings(obj))
+            reach, grid = view_geometry(spec, obj, self._surroundings(obj), full=False)
             summary = self.models.summary(grid[None], reach[None])
             # The hand probe (sample-grasp) is deterministic and cheap, and the search runs it
             # next anyway: directions it rules out are certain failures, not predictions.
