@@ -6,6 +6,7 @@ to the search.
 """
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,13 @@ DATA = Path(__file__).parent / "data"
 POLICIES = ("random", "learned")
 # Streams whose output is a function of their inputs: retrying them can only repeat a failure.
 DETERMINISTIC = {"sample-grasp-direction", "sample-grasp"}
+
+
+@functools.lru_cache(maxsize=1)
+def pick_files():
+    """The pick domain and stream file, parsed once per process (frozen data, ~2 ms a parse)."""
+    domain = load_domain(DATA / "pick_domain.pddl")
+    return domain, load_streams(DATA / "pick_stream.pddl", domain)
 
 
 def scene_problem_text(spec, placing: bool) -> str:
@@ -223,8 +231,7 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
         streams = PickStreams(world)
         search_policy = make_policy(policy, world, streams, renderer=renderer)
         t_load = time.perf_counter()
-        domain = load_domain(DATA / "pick_domain.pddl")
-        sfile = load_streams(DATA / "pick_stream.pddl", domain)
+        domain, sfile = pick_files()
         placing = hasattr(streams, "place_pose")
         problem = parse_problem(scene_problem_text(spec, placing), domain, f"{spec.name} (goal)", sfile)
         report = generate_skeletons(domain, sfile, problem, k=k)
