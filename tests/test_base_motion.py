@@ -26,13 +26,37 @@ def _xy_length(path: P.PlanarPath) -> float:
     return float(np.hypot(*np.diff(w, axis=0).T).sum())
 
 
-def test_hull_and_minkowski_of_two_squares():
+def _hull(points: np.ndarray) -> np.ndarray:
+    """Reference convex hull (gift wrapping, counter-clockwise, no collinear points)."""
+    pts = np.unique(np.round(points, 12), axis=0)
+    start = int(np.lexsort((pts[:, 0], pts[:, 1]))[0])
+    out, cur = [], start
+    while True:
+        out.append(pts[cur])
+        cand = (cur + 1) % len(pts)
+        for k in range(len(pts)):
+            d1, d2 = pts[cand] - pts[cur], pts[k] - pts[cur]
+            cr = d1[0] * d2[1] - d1[1] * d2[0]
+            if cr < -1e-12 or (abs(cr) <= 1e-12 and np.hypot(*d2) > np.hypot(*d1)):
+                cand = k
+        cur = cand
+        if cur == start:
+            return np.array(out)
+
+
+def test_minkowski_sum_matches_the_hull_of_all_sums():
     sq = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
     s = P.minkowski(sq, 0.5 * sq)
-    assert len(s) == 4
     assert np.allclose(sorted(map(tuple, s)), sorted(map(tuple, 1.5 * sq)))
-    diamond = P.minkowski(sq, P._box_corners(0, 0, math.pi / 4, 0.5, 0.5))
-    assert len(diamond) == 8                                   # a square (+) a turned square
+    assert len(P.minkowski(sq, P._box_corners(0, 0, math.pi / 4, 0.5, 0.5))) == 8
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = P._box_corners(*rng.uniform(-1, 1, 2), rng.uniform(-4, 4), *rng.uniform(0.05, 1, 2))
+        b = P.disc_polygon(rng.uniform(0.1, 0.5)) if rng.uniform() < 0.3 else \
+            -P._box_corners(*rng.uniform(-0.2, 0.2, 2), rng.uniform(-4, 4), *rng.uniform(0.05, 1, 2))
+        got, want = P.minkowski(a, b), _hull((a[:, None] + b[None]).reshape(-1, 2))
+        assert len(got) == len(want)
+        assert np.allclose(np.roll(got, -int(np.argmin(np.hypot(*(got - want[0]).T))), axis=0), want, atol=1e-9)
 
 
 def test_round_one_table_has_the_known_shortest_length():

@@ -290,8 +290,8 @@ class PickStreams:
         # From the tucked arm the straight line to a pre-grasp failed in 27 of 32 generated
         # queries (the folded links sweep through the base or the table edge;
         # benchmarks/bench_motion.py); lifting the arm over the base first at its current
-        # heading, or going through the ready posture, served 24 of those 27, at ~7 ms
-        # against ~20-25 ms for RRT-Connect + shortcut on the same checker.
+        # heading, or going through the ready posture, served 24 of those 27: medians of
+        # 5-9 ms against 16-24 ms for straight-else-RRT-Connect on the same checker.
         up = np.array([start[0], -0.3, 0.0, -2.0, 0.0, 1.8, 0.785])
         if edge_free(start, pre, free, plain_diff, ARM_RES):
             path = [start, pre]

@@ -86,30 +86,22 @@ def wrap(yaw: float) -> float:
     return d if d != -math.pi else math.pi
 
 
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise hull without collinear points (Andrew's monotone chain)."""
-    pts = sorted(set(map(tuple, np.round(np.asarray(points, dtype=float), 12))))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def half(seq):
-        out: list[tuple[float, float]] = []
-        for p in seq:
-            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 1e-15:
-                out.pop()
-            out.append(p)
-        return out[:-1]
-
-    return np.array(half(pts) + half(reversed(pts)))
-
-
-def _cross(o, a, b) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
 def minkowski(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hull of {p + q}: the Minkowski sum of two convex point sets."""
-    return convex_hull((a[:, None, :] + b[None, :, :]).reshape(-1, 2))
+    """Minkowski sum of two convex polygons given counter-clockwise: their edges merged by
+    angle from each one's lowest vertex (linear, no hull needed); collinear points dropped."""
+    starts, edges = [], []
+    for poly in (np.asarray(a, dtype=float), np.asarray(b, dtype=float)):
+        k = int(np.lexsort((poly[:, 0], poly[:, 1]))[0])      # lowest, then leftmost
+        poly = np.roll(poly, -k, axis=0)
+        starts.append(poly[0])
+        edges.append(np.roll(poly, -1, axis=0) - poly)
+    e = np.concatenate(edges)
+    e = e[np.hypot(e[:, 0], e[:, 1]) > 1e-12]
+    e = e[np.argsort(np.arctan2(e[:, 1], e[:, 0]) % (2 * math.pi), kind="stable")]
+    pts = starts[0] + starts[1] + np.vstack([np.zeros((1, 2)), np.cumsum(e[:-1], axis=0)])
+    prev, nxt = np.roll(e, 1, axis=0), e
+    keep = prev[:, 0] * nxt[:, 1] - prev[:, 1] * nxt[:, 0] > 1e-12
+    return pts[keep]
 
 
 def disc_polygon(radius: float, sides: int = DISC_SIDES) -> np.ndarray:
