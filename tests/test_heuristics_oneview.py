@@ -146,3 +146,20 @@ def test_policy_predictions_equal_the_code_before_the_speed_up():
                     got = np.asarray(pol.rank_bases("box0", g, np.random.default_rng(7))[:16])
                     assert np.allclose(got, row["ranks"][key], atol=1e-11), (spec.name, key)
     assert worst < 1e-6
+
+
+def test_grasp_position_equals_make_grasp():
+    from treetamp.heuristics.oneview import grasp_position
+    from treetamp.streams import grasps as G
+    from treetamp.world.types import DIRECTIONS
+
+    rng = np.random.default_rng(2)
+    sizes = [tuple(float(v) for v in np.round(rng.uniform(0.01, 0.3, 3), 3)) for _ in range(300)]
+    sizes += [(0.072, 0.072, 0.055), (0.05, 0.2, 0.02), (0.04, 0.04, 0.075)]     # edges of the checks
+    for size in sizes:
+        for d in DIRECTIONS:
+            g = G.make_grasp("t", d, size)
+            got = grasp_position(d, size)
+            assert (g is None) == (got is None), (size, d)
+            if g is not None:
+                assert np.array_equal(got, np.array(g.pose[0])), (size, d)

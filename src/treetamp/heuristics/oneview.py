@@ -30,17 +30,33 @@ from treetamp.world import robot as R
 from treetamp.world.types import DIRECTIONS, Direction
 
 
+def grasp_position(d: Direction, size) -> np.ndarray | None:
+    """The position of grasps.make_grasp(_, d, size).pose, or None where it gives no grasp:
+    make_grasp's own arithmetic without the rotation and quaternion it also builds (~0.1 ms
+    a call, 5 per target). Tested equal to make_grasp (tests/test_heuristics_oneview.py)."""
+    if not G.finger_axes(d, size):
+        return None
+    n = np.array(d.normal)
+    half = np.array(size) / 2
+    k = int(np.argmax(np.abs(n)))
+    pos = n * (half[k] - min(G.DEPTH, half[k]))
+    if d is not Direction.PZ:
+        h = G.side_height(size)
+        if h is None:
+            return None
+        pos[2] = h
+    return np.array([float(v) for v in pos], dtype=np.float64)
+
+
 @functools.lru_cache(maxsize=256)
 def grasp_geometry(size: tuple[float, float, float]) -> tuple:
     """Per direction (reach.tool_point or None, reach.grasp_yaw, the grasp pose's own z):
-    pure functions of the box size, so cached (make_grasp is ~0.1 ms a call). The arrays
-    are read-only: they are shared."""
+    pure functions of the box size, cached. The arrays are read-only: they are shared."""
     out = []
     for d in DIRECTIONS:
-        g = G.make_grasp("t", d, size)
-        tcp, z = None, 0.0
-        if g is not None:                      # reach.tool_point, keeping the pose's z for approach.py
-            tcp = np.array(g.pose[0], dtype=np.float64)
+        tcp = grasp_position(d, size)
+        z = 0.0
+        if tcp is not None:                    # reach.tool_point, keeping the pose's z for approach.py
             z = float(tcp[2])
             tcp[2] += size[2] / 2
             tcp.setflags(write=False)
