@@ -25,6 +25,9 @@ from treetamp.world.planar import Footprint, PlanarFailure, Rect, footprint_hits
 
 PAD = 0.001        # m beyond the collision margin, so a path that grazes a grown obstacle
                    # is still clear of the simulator's margin after rounding
+# Smaller pads for ends that lie within PAD of the margin, down to below it: pybullet's own
+# margin test is good to ~0.1 mm (it passed a base 2.95 mm from a table's side).
+PAD_RETRIES = (PAD / 4, 0.0, -PAD / 4)
 
 
 def floor_rects(world, top: float = ROBOT_HEIGHT) -> tuple[Rect, ...]:
@@ -64,7 +67,6 @@ def robot_footprint(world, arm, clearance: float = MARGIN + PAD) -> Footprint:
     return Footprint(float(c[0]), float(c[1]), float(h[0]), float(h[1]))
 
 
-
 def plan_base_path(world, a: np.ndarray, b: np.ndarray, arm, free: Callable[[np.ndarray], bool],
                    diff, resolution: np.ndarray) -> list[np.ndarray] | None:
     """Waypoints a..b: the straight line if its densified points are free in the plane, else
@@ -73,7 +75,15 @@ def plan_base_path(world, a: np.ndarray, b: np.ndarray, arm, free: Callable[[np.
     simulator disagrees: the caller falls back to sampling."""
     rects = floor_rects(world)
     foot = robot_footprint(world, arm)
-    exact = foot.cx == 0.0 and foot.cy == 0.0 and foot.hx == R.BASE_SIZE[0] / 2 + MARGIN + PAD
+    exact = (foot.cx, foot.cy, foot.hx) == (0.0, 0.0, R.BASE_SIZE[0] / 2 + MARGIN + PAD)
+    ends, base = np.array([a, b]), foot
+    for pad in PAD_RETRIES:
+        # An end the simulator found free may lie within PAD of an obstacle's margin: the
+        # pad shrinks until both ends are free (the final check is the judge), so such ends
+        # do not send the query to RRT-Connect.
+        if (footprint_hits(ends, rects, foot) < 0).all():
+            break
+        foot = Footprint(base.cx, base.cy, base.hx - PAD + pad, base.hy - PAD + pad)
     line = [a] + interpolate(a, b, diff, resolution)
     if (footprint_hits(np.array(line), rects, foot) < 0).all():
         path = [a, b]
