@@ -253,3 +253,19 @@ def test_arm_motion_from_the_tucked_arm_is_free_and_repeatable():
         assert done >= 2
     finally:
         w.close()
+
+
+def test_an_end_within_the_pad_of_a_table_is_still_planned_in_the_plane():
+    spec = generate_scenes("open", 1, 6)[0]
+    w = World(spec)
+    try:
+        t = spec.tables[0]
+        hx = t.size[0] / 2
+        a = np.array([t.center[0] - hx - 0.25 - 0.0035, t.center[1], 0.0])   # 3.5 mm: inside the pad
+        b = np.array([t.center[0] + hx + 0.6, t.center[1], 1.0])
+        assert w.collision.base_check(tuple(a)) is None
+        free = lambda c: w.collision.check(tuple(c), w.arm, self_check=False) is None   # noqa: E731
+        path = F.plan_base_path(w, a, b, w.arm, free, _base_diff, BASE_RES)
+        assert path is not None and len(path) > 2
+    finally:
+        w.close()
