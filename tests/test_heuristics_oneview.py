@@ -163,3 +163,21 @@ def test_grasp_position_equals_make_grasp():
             assert (g is None) == (got is None), (size, d)
             if g is not None:
                 assert np.array_equal(got, np.array(g.pose[0])), (size, d)
+
+
+def test_policy_with_a_session_renderer_switches_it_and_leaves_it_open():
+    from treetamp.heuristics.policy import LearnedPolicy
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+
+    specs = generate_scenes("blocked", 2, 9) + generate_scenes("open", 1, 9)
+    with F.SceneRenderer() as shared:
+        for spec in specs:
+            with World(spec) as w:
+                mine = LearnedPolicy(w, PickStreams(w), renderer=shared)
+                alone = LearnedPolicy(w, PickStreams(w))          # the process's renderer
+                for b in spec.boxes:
+                    assert np.array_equal(mine.view(b.name)[0], alone.view(b.name)[0])
+                    assert np.array_equal(mine.view(b.name)[2], alone.view(b.name)[2])
+                mine.close()
+                assert shared.cid >= 0 and shared.spec is spec

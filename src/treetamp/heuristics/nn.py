@@ -52,7 +52,8 @@ def conv3x3_relu_pool(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray
     cols = xp.reshape(-1)[_im2col_index(n, c, h, wd)]
     out = (cols @ w.reshape(w.shape[0], -1).T + b).reshape(n, h // 2, 2, wd // 2, 2, -1)
     # the max of the four before the ReLU: both are exact and commute, a quarter of the work
-    out = np.maximum(np.maximum(out[:, :, 0, :, 0], out[:, :, 0, :, 1]), np.maximum(out[:, :, 1, :, 0], out[:, :, 1, :, 1]))
+    out = np.maximum(np.maximum(out[:, :, 0, :, 0], out[:, :, 0, :, 1]),
+                     np.maximum(out[:, :, 1, :, 0], out[:, :, 1, :, 1]))
     return np.maximum(out, 0.0).transpose(0, 3, 1, 2)                  # (N, O, H/2, W/2)
 
 

@@ -1,18 +1,22 @@
 """The geometry of a target's first view in one pass: reach.target_reach_features and
 reach.ring_grid, all five directions at once.
 
-The planner needs both for the first decision about each target (policy.LearnedPolicy.view)
-and the reference functions cost ~10 ms together: each calls `surroundings`, the grasp
-geometry and `ring_candidates` again, and they run ~60 small NumPy calls per direction
-(overlaps, over_length, the approach line's point tests) whose cost is their overhead, not
-their arithmetic. Here every such test runs once over the rows of all directions.
+The planner needs both for its first decision about each target (policy.LearnedPolicy.view)
+and the reference functions cost ~10 ms together: each calls `surroundings`, make_grasp and
+`ring_candidates` again, and they run ~60 small NumPy calls per direction (overlaps,
+over_length, the approach line's point tests) whose cost is their overhead, not their
+arithmetic. Here (~2.5 ms): every such test runs once over the rows of all directions; the
+corridor tests (segment against clutter) only for pairs whose bounding boxes meet; the
+grid's reach and corridors are copied from the ring's wherever the shoulder recomputed from
+the base is the same to the bit; and with full=False only the poses whose footprint is free
+get the grid's other columns (nothing reads the others).
 
 Exactness. Training and the labelled shards use the reference functions, so these must give
 the same numbers, not nearly the same: every value is computed by the same element-wise
-operations on the same inputs (one row's result does not depend on its neighbours), the
-sums that feed thresholds are replaced by tests on their terms only where the terms are
-non-negative (a sum of such terms is 0 exactly when each is), and every per-direction
-reduction is the reference's own on the same subset. The reference stays the definition;
+operations on the same inputs (one row's result does not depend on its neighbours), a sum
+that only feeds `== 0` becomes a test on its terms (they are >= 0), a mean of booleans is
+their count over their number, and anything whose reference is already fast (overlaps,
+over_length on the tables) is the reference itself. reach.py stays the definition;
 tests/test_heuristics_oneview.py compares the two bit for bit on generated scenes.
 """
 from __future__ import annotations
@@ -93,13 +97,6 @@ def _terms(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float) -> np.n
     seg = np.hypot(p1[0] - p0[0], p1[1] - p0[1])
     out[i, j] = np.maximum(hi - lo, 0.0) * seg
     return out
-
-
-def _over(a: np.ndarray, b: np.ndarray, rects: np.ndarray) -> np.ndarray:
-    """reach.over_length with b per row; the sum over the same rectangles in the same order."""
-    if len(rects) == 0 or len(a) == 0:
-        return np.zeros(len(a))
-    return _terms(a, b, rects, 0.0).sum(axis=1)
 
 
 def _corridors(a: np.ndarray, b: np.ndarray, env: RC.Surroundings, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -212,38 +209,6 @@ def _rings(geo, bottom: float) -> dict[int, tuple]:
                  sh[i * ng:(i + 1) * ng]) for i, di in enumerate(dirs)}
 
 
-def _overlaps(bases: np.ndarray, rects: np.ndarray, half: float = RC.FOOT_HALF) -> np.ndarray:
-    """reach.overlaps, the separating-axis test run only for the pairs whose centres are
-    closer than both circumradii + 5 cm: the others are apart by far more than rounding."""
-    out = np.zeros(len(bases), dtype=bool)
-    if len(rects) == 0 or len(bases) == 0:
-        return out
-    reach_ = half * math.sqrt(2) + np.hypot(rects[:, 2], rects[:, 3]) + 0.05
-    i, j = np.nonzero(np.hypot(rects[None, :, 0] - bases[:, :1], rects[None, :, 1] - bases[:, 1:2]) <= reach_)
-    if len(i) == 0:
-        return out
-    # The angles that depend on one side only are evaluated once per base or per rectangle
-    # (as the reference's broadcasting does) and gathered; the mixed ones per pair.
-    byaw_n, ryaw_m = bases[:, 2], rects[:, 4]
-    byaw, ryaw, hx, hy = byaw_n[i], ryaw_m[j], rects[j, 2], rects[j, 3]
-    dx, dy = rects[j, 0] - bases[i, 0], rects[j, 1] - bases[i, 1]
-    sep = np.zeros(dx.shape, dtype=bool)
-    for k in range(2):
-        a_n = byaw_n + k * math.pi / 2                       # the base's own axes
-        a = a_n[i]
-        rb = (half * (np.abs(np.cos(byaw_n - a_n)) + np.abs(np.sin(byaw_n - a_n))))[i]
-        rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
-        sep |= np.abs(dx * np.cos(a_n)[i] + dy * np.sin(a_n)[i]) > rb + rr
-    for k in range(2):
-        a_m = ryaw_m + k * math.pi / 2                       # the rectangle's axes
-        a = a_m[j]
-        rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
-        rr = (rects[:, 2] * np.abs(np.cos(ryaw_m - a_m)) + rects[:, 3] * np.abs(np.sin(ryaw_m - a_m)))[j]
-        sep |= np.abs(dx * np.cos(a_m)[j] + dy * np.sin(a_m)[j]) > rb + rr
-    out[i[~sep]] = True
-    return out
-
-
 def _rows(per_direction, n: int = RC.N_GRID) -> np.ndarray:
     return np.repeat(np.asarray(per_direction, dtype=np.float64), n)
 
@@ -267,7 +232,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
     if dirs:
         ng, ny = RC.N_GRID, RC.N_YAWS
         all_bases = np.concatenate([rings[di][0] for di in dirs])
-        free_all = ~_overlaps(all_bases, env.floor)
+        free_all = ~RC.overlaps(all_bases, env.floor)     # the reference itself: broadcasting wins here
         rows = np.arange(len(all_bases)) if full else np.nonzero(free_all)[0]
         block = rows // ng                                      # each row's direction, as an index into dirs
         h = np.array([bottom + geo[di][0][2] for di in dirs])   # the reference's Python floats, exactly
@@ -303,7 +268,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
         out[:, 7:10] = ring[:, rows // ny].T
         redo = np.nonzero((sx != ring_sh[rows, 0]) | (sy != ring_sh[rows, 1]))[0]
         if len(redo):
-            out[redo, 7] = _over(sh[redo], tcp[redo, :2], env.floor[:env.n_tables])
+            out[redo, 7] = RC.over_length(sh[redo], tcp[redo, :2], env.floor[:env.n_tables])
             out[redo, 8], out[redo, 9] = _corridors(sh[redo], end[redo], env, hr[redo])
         out[:, 10], out[:, 11] = hr, bottom
         out[:, 12] = np.array([math.sqrt(max(REACH ** 2 - z ** 2, 0.0)) for z in dz])[block]
@@ -330,7 +295,7 @@ def _ring_corridors(sh: np.ndarray, tcps: np.ndarray, h: np.ndarray, env, need: 
     a, tcp = sh[need], tcps[need // per]
     line = tcp - a
     end = tcp - line * np.minimum(1.0, RC.HAND_LENGTH / np.linalg.norm(line, axis=1))[:, None]
-    out[0, need] = _over(a, tcp, env.floor[:env.n_tables])
+    out[0, need] = RC.over_length(a, tcp, env.floor[:env.n_tables])
     out[1, need], out[2, need] = _corridors(a, end, env, h[need // per])
     return out
 
