@@ -38,9 +38,10 @@ def _im2col_index(n: int, c: int, h: int, w: int) -> np.ndarray:
     """Flat indices into the zero-padded (n, c, h+2, w+2) input of the (n*h*w, c*9) im2col
     matrix: one gather instead of sliding_window_view + transpose + copy (~4x faster, and
     the very same matrix, so the same product)."""
-    nn_, yy, xx, cc, dy, dx = np.meshgrid(np.arange(n), np.arange(h), np.arange(w), np.arange(c), np.arange(3),
-                                          np.arange(3), indexing="ij")
-    idx = ((nn_ * c + cc) * (h + 2) + yy + dy) * (w + 2) + xx + dx
+    shape = (n, h, w, c, 3, 3)
+    ax = [np.arange(k).reshape([-1 if i == j else 1 for j in range(6)]) for i, k in enumerate(shape)]
+    nn_, yy, xx, cc, dy, dx = ax
+    idx = ((nn_ * c + cc) * (h + 2) + yy + dy) * (w + 2) + xx + dx      # broadcast to `shape`
     return idx.reshape(n * h * w, c * 9)
 
 

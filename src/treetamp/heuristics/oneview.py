@@ -209,6 +209,42 @@ def _rings(geo, bottom: float) -> dict[int, tuple]:
                  sh[i * ng:(i + 1) * ng]) for i, di in enumerate(dirs)}
 
 
+def _overlaps(bases: np.ndarray, rects: np.ndarray, half: float = RC.FOOT_HALF) -> np.ndarray:
+    """reach.overlaps, the separating-axis test run only for the pairs whose centres are
+    closer than both circumradii + 5 cm: the others are apart by far more than rounding.
+    With one or two rectangles (a table) the reference's broadcasting is faster; with the
+    floor obstacles of a cluttered scene (~4) this is, 2.5x."""
+    if len(rects) <= 2:
+        return RC.overlaps(bases, rects, half)
+    out = np.zeros(len(bases), dtype=bool)
+    if len(bases) == 0:
+        return out
+    reach_ = half * math.sqrt(2) + np.hypot(rects[:, 2], rects[:, 3]) + 0.05
+    i, j = np.nonzero(np.hypot(rects[None, :, 0] - bases[:, :1], rects[None, :, 1] - bases[:, 1:2]) <= reach_)
+    if len(i) == 0:
+        return out
+    # The angles that depend on one side only are evaluated once per base or per rectangle
+    # (as the reference's broadcasting does) and gathered; the mixed ones per pair.
+    byaw_n, ryaw_m = bases[:, 2], rects[:, 4]
+    byaw, ryaw, hx, hy = byaw_n[i], ryaw_m[j], rects[j, 2], rects[j, 3]
+    dx, dy = rects[j, 0] - bases[i, 0], rects[j, 1] - bases[i, 1]
+    sep = np.zeros(dx.shape, dtype=bool)
+    for k in range(2):
+        a_n = byaw_n + k * math.pi / 2                       # the base's own axes
+        a = a_n[i]
+        rb = (half * (np.abs(np.cos(byaw_n - a_n)) + np.abs(np.sin(byaw_n - a_n))))[i]
+        rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
+        sep |= np.abs(dx * np.cos(a_n)[i] + dy * np.sin(a_n)[i]) > rb + rr
+    for k in range(2):
+        a_m = ryaw_m + k * math.pi / 2                       # the rectangle's axes
+        a = a_m[j]
+        rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
+        rr = (rects[:, 2] * np.abs(np.cos(ryaw_m - a_m)) + rects[:, 3] * np.abs(np.sin(ryaw_m - a_m)))[j]
+        sep |= np.abs(dx * np.cos(a_m)[j] + dy * np.sin(a_m)[j]) > rb + rr
+    out[i[~sep]] = True
+    return out
+
+
 def _rows(per_direction, n: int = RC.N_GRID) -> np.ndarray:
     return np.repeat(np.asarray(per_direction, dtype=np.float64), n)
 
@@ -232,7 +268,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
     if dirs:
         ng, ny = RC.N_GRID, RC.N_YAWS
         all_bases = np.concatenate([rings[di][0] for di in dirs])
-        free_all = ~RC.overlaps(all_bases, env.floor)     # the reference itself: broadcasting wins here
+        free_all = ~_overlaps(all_bases, env.floor)
         rows = np.arange(len(all_bases)) if full else np.nonzero(free_all)[0]
         block = rows // ng                                      # each row's direction, as an index into dirs
         h = np.array([bottom + geo[di][0][2] for di in dirs])   # the reference's Python floats, exactly
@@ -263,8 +299,9 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
         # same to the bit (~65 % of the rows), so are the segments and their results; only
         # the other rows are computed again.
         ring_sh = np.concatenate([rings[di][3] for di in dirs])
-        ring = _ring_corridors(ring_sh[::ny], np.stack([geo[di][0][:2] for di in dirs]), h, env,
-                               np.unique(rows // ny))
+        need = rows // ny                     # increasing: its distinct values without np.unique,
+        need = need[np.diff(need, prepend=-1) != 0]         # whose first call imports numpy.ma (20 ms)
+        ring = _ring_corridors(ring_sh[::ny], np.stack([geo[di][0][:2] for di in dirs]), h, env, need)
         out[:, 7:10] = ring[:, rows // ny].T
         redo = np.nonzero((sx != ring_sh[rows, 0]) | (sy != ring_sh[rows, 1]))[0]
         if len(redo):
