@@ -179,8 +179,7 @@ def first(args) -> None:
         procs[k].stdin.flush()
         return json.loads(procs[k].stdout.readline())
 
-    for k in procs:                               # warm-up: imports, model load, first client
-        ask(k, f"open {args.seed + 99} 0")
+    cold = {k: 1000 * ask(k, f"open {args.seed + 99} 0")["t"]["total"] for k in procs}   # first in the process
     times = {k: {f: {p: [] for p in PARTS} for f in args.families} for k in procs}
     worst, rank_diff, n_probs, n_ranks = 0.0, 0, 0, 0
     for fam in args.families:
@@ -207,6 +206,8 @@ def first(args) -> None:
     for fam in args.families:
         for p in PARTS:
             print(f"{fam:12s} {p:9s} " + " ".join(f"{statistics.median(times[k][fam][p]):8.2f}" for k in procs))
+    print("first view in a fresh process (its first pybullet client, lazy imports; scene open-"
+          f"{args.seed + 99}-0): " + ", ".join(f"{k} {v:.2f} ms" for k, v in cold.items()))
     allt = {k: [x for f in args.families for x in times[k][f]["total"]] for k in procs}
     print("all families total: " + ", ".join(f"{k} {statistics.median(v):.2f} ms" for k, v in allt.items()))
     if "old" in procs:
