@@ -17,7 +17,7 @@ the pick skeletons never move another box before a pick) and cached with its pre
 the two height maps, the reach and approach features, the base network's summary of each
 direction's ring grid, and the hand probes. The maps come from a SceneRenderer that outlives
 the policy (the caller's `renderer`, else one per process, features.shared_renderer): a new
-pybullet client per problem was a third of the first decision's cost; a reload is ~1 ms.
+pybullet client per problem was a third of the first decision's cost; a reload is ~0.3 ms.
 The reach features and the ring grid come from oneview.view_geometry, equal to the
 reference functions of reach.py in one pass.
 """
