@@ -64,7 +64,12 @@ class Session:
         return self._check
 
     def _view(self, spec):
-        return None
+        """The learned policy's height-map renderer; it switches scenes itself (~0.3 ms)."""
+        from treetamp.heuristics.features import SceneRenderer
+
+        if self._renderer is None:
+            self._renderer = SceneRenderer()
+        return self._renderer
 
     def close(self) -> None:
         for w in (self._world, self._check, self._renderer):
