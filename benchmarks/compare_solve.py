@@ -87,13 +87,13 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="treetamp-compare-"))
     trials = []
     for fam in args.families:
-        for spec in generate_scenes(fam, args.count, args.seed):
+        for i, spec in enumerate(generate_scenes(fam, args.count, args.seed)):
             path = tmp / f"{spec.name}.yaml"
             path.write_text(scene_to_yaml(spec))
             for rep in range(args.repeats):
-                for pol in args.policies.split(","):
+                for pol in args.policies.split(","):      # both policies: the same seed
                     trials.append({"family": fam, "scene": spec.name, "path": str(path), "policy": pol,
-                                   "seed": 1000 * rep + len(trials) % 997, "time_limit": args.time_limit})
+                                   "repeat": rep, "seed": 1000 * rep + i, "time_limit": args.time_limit})
     sides = {"old": _spawn("old", args.old), "new": _spawn("new", None)}
     rows = []
     try:
@@ -110,7 +110,15 @@ def main() -> None:
             proc.wait(10)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
-    print(f"{'family':12s} {'policy':8s} {'side':4s} {'solved':>7s} " +
+    _table(rows, args, "all trials")
+    if args.repeats > 1:
+        # A session reuses what is a function of the scene alone (K* answers, the learned
+        # policy's views): the first visit of each scene shows the cost without that reuse.
+        _table([r for r in rows if r["repeat"] == 0], args, "first repeat only")
+
+
+def _table(rows: list[dict], args, title: str) -> None:
+    print(f"\n{title}\n{'family':12s} {'policy':8s} {'side':4s} {'solved':>7s} " +
           " ".join(f"{p:>9s}" for p in PARTS) + "   (medians, s)")
     for fam in args.families:
         for pol in args.policies.split(","):

@@ -55,3 +55,20 @@ def test_reload_rebuilds_exactly_the_new_scene():
             fresh.close()
     finally:
         w.close()
+
+
+def test_a_scene_solved_again_reuses_its_views_and_plans_the_same():
+    spec = generate_scenes("blocked", 1, 8)[0]
+    fresh = solve(spec, policy="learned", seed=2, time_limit=30)
+    with Session() as s:
+        first = s.solve(spec, policy="learned", seed=2, time_limit=30)
+        memo = dict(s._views)
+        again = s.solve(spec, policy="learned", seed=2, time_limit=30)
+        assert any(key[0] == spec and key[1] == "box0" for key in memo)
+        assert s._views.keys() == memo.keys()          # nothing recomputed under a new key
+    assert first.plan == again.plan == fresh.plan
+    assert first.stats == fresh.stats
+    # The reused view skips its hand probes: fewer collision checks, nothing else differs.
+    assert again.stats["collision_checks"] < first.stats["collision_checks"]
+    assert {k: v for k, v in again.stats.items() if k != "collision_checks"} == \
+        {k: v for k, v in first.stats.items() if k != "collision_checks"}

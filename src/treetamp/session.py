@@ -21,13 +21,15 @@ from treetamp.search.config import SearchConfig
 # 1000 reloads of an 18-body scene): a client is replaced after this many scenes, which
 # bounds the memory and costs one robot load (~25 ms) per 250 problems.
 RELOADS_PER_CLIENT = 250
+MAX_VIEWS = 2000            # ~50 kB a view
 
 
 class Session:
     def __init__(self) -> None:
         self._world = None          # plans
         self._check = None          # replays (never the world that planned)
-        self._renderer = None       # the learned policy's view, shared across problems
+        self._renderer = None       # the learned policy's height-map renderer
+        self._views: dict = {}      # the learned policy's views by (scene, box, models)
         self._reloads = 0
 
     def solve(self, scene, policy: str = "learned", seed: int = 0, time_limit: float = 60.0,
@@ -40,8 +42,10 @@ class Session:
         world = self._load(spec)
         check = self._checker(spec) if validate else None
         renderer = self._view(spec) if policy == "learned" else None
+        if len(self._views) > MAX_VIEWS:
+            self._views.clear()
         return solve_in(world, spec, t0, policy, seed, time_limit, k, config, validate, keep_tree,
-                        check_world=check, renderer=renderer)
+                        check_world=check, renderer=renderer, views=self._views)
 
     def _load(self, spec):
         from treetamp.world.sim import World

@@ -52,14 +52,21 @@ class LearnedPolicy:
     name = "learned"
 
     def __init__(self, world, streams, models: Models | None = None, threshold: float = DEFAULT_THRESHOLD,
-                 candidates: int = DEFAULT_CANDIDATES, renderer: F.SceneRenderer | None = None) -> None:
+                 candidates: int = DEFAULT_CANDIDATES, renderer: F.SceneRenderer | None = None,
+                 views: dict | None = None) -> None:
         """`renderer`: a SceneRenderer to draw the maps with (a planning session's, reused
         across its problems; the policy switches it to this world's scene when it first
-        needs it and never closes it); None uses the process's shared one."""
+        needs it and never closes it); None uses the process's shared one.
+
+        `views`: a planning session's memo of views by (scene, box, models). A view is a
+        function of the scene as its file states it (the pick skeletons look at a target
+        before anything moved), so a scene solved again, as the bench's repeats and a
+        replanning program do, reuses it exactly; None keeps views for this solve only."""
         self.world, self.streams = world, streams
         self.models = models if models is not None else default_models()
         self.threshold, self.candidates = threshold, candidates
         self._renderer = renderer
+        self._memo = views
         self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
         self._env: dict[str, Any] = {}
@@ -70,6 +77,9 @@ class LearnedPolicy:
         """(images, scalars, direction probabilities (5,), embedding, reach features) of a box,
         cached."""
         v = self._views.get(obj)
+        key = (self.world.spec, obj, id(self.models))
+        if v is None and self._memo is not None:
+            v = self._views[obj] = self._memo.get(key)
         if v is None:
             spec = self.world.spec
             renderer = self._renderer if self._renderer is not None else F.shared_renderer()
@@ -85,6 +95,8 @@ class LearnedPolicy:
             hand = np.array([[not isinstance(self.streams.grasp(obj, d), StreamFailure) for d in DIRECTIONS]])
             probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, hand)
             v = self._views[obj] = (img, sc, probs[0], emb[0], reach)
+            if self._memo is not None:
+                self._memo[key] = v
         return v
 
     def direction_scores(self, obj: str) -> dict[str, float]:
@@ -196,7 +208,10 @@ class LearnedPolicy:
         dist = np.hypot(poses[:, 0] - start[0], poses[:, 1] - start[1])
         steps = np.maximum(1, np.ceil(np.maximum(dist / DRIVE_STEP, np.abs(dyaw) / 0.1))).astype(int)
         owner = np.repeat(np.arange(len(poses)), steps + 1)
-        t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in steps])
+        # np.linspace(0, 1, k + 1) for every pose at once, to the bit: j * (1 / k), last 1.0.
+        first = np.concatenate(([0], np.cumsum(steps + 1)[:-1]))
+        t = (np.arange(len(owner)) - first[owner]) * (1.0 / steps)[owner]
+        t[first + steps] = 1.0
         pts = np.stack([start[0] + t * (poses[owner, 0] - start[0]), start[1] + t * (poses[owner, 1] - start[1]),
                         start[2] + t * dyaw[owner]], axis=1)
         hit = overlaps(pts, rects)
@@ -209,16 +224,17 @@ class LearnedPolicy:
         if poses is not None:
             score = score * np.where(self.straight_free(poses), 1.0, DETOUR_DISCOUNT)
         order = np.argsort(-score, kind="stable")
+        # Greedy spread: a seed goes first when it is at least MIN_SEED_SPREAD (max norm) from
+        # every seed kept before it; keeping one rules out its near neighbours at once.
+        near = np.abs(seeds[:, None, :] - seeds[None, :, :]).max(axis=2) < MIN_SEED_SPREAD
+        blocked = np.zeros(len(seeds), dtype=bool)
         first, later = [], []
-        kept = np.empty((len(order), 3))          # the seeds in `first`, for one vector test
         for i in order:
-            s = seeds[i]
-            n = len(first)
-            if n == 0 or np.abs(kept[:n] - s).max(axis=1).min() >= MIN_SEED_SPREAD:
-                kept[n] = s
-                first.append(s)
+            if blocked[i]:
+                later.append(seeds[i])
             else:
-                later.append(s)
+                first.append(seeds[i])
+                blocked |= near[i]
         return first + later
 
 
