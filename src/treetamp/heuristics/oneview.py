@@ -85,17 +85,7 @@ def _terms(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float) -> np.n
     ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
     p0 = (c * (ax - cx) + s * (ay - cy), -s * (ax - cx) + c * (ay - cy))
     p1 = (c * (bx - cx) + s * (by - cy), -s * (bx - cx) + c * (by - cy))
-    lo, hi = np.zeros(p0[0].shape), np.ones(p0[0].shape)
-    for k, h in ((0, hx + grow), (1, hy + grow)):
-        dk = p1[k] - p0[k]
-        flat = np.abs(dk) < 1e-12
-        safe = np.where(flat, 1.0, dk)
-        t0, t1 = (-h - p0[k]) / safe, (h - p0[k]) / safe
-        inside = np.abs(p0[k]) <= h
-        lo = np.maximum(lo, np.where(flat, np.where(inside, 0.0, 1.0), np.minimum(t0, t1)))
-        hi = np.minimum(hi, np.where(flat, np.where(inside, 1.0, 0.0), np.maximum(t0, t1)))
-    seg = np.hypot(p1[0] - p0[0], p1[1] - p0[1])
-    out[i, j] = np.maximum(hi - lo, 0.0) * seg
+    out[i, j] = RC.slab_clip(p0, p1, hx + grow, hy + grow)
     return out
 
 

@@ -141,8 +141,14 @@ def over_length(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float = 0
     ax, ay, bx, by = (v[:, None] for v in (a[:, 0], a[:, 1], b[:, 0], b[:, 1]))
     p0 = (c * (ax - cx) + s * (ay - cy), -s * (ax - cx) + c * (ay - cy))  # (N, M) each
     p1 = (c * (bx - cx) + s * (by - cy), -s * (bx - cx) + c * (by - cy))
+    return slab_clip(p0, p1, hx + grow, hy + grow).sum(axis=1)
+
+
+def slab_clip(p0, p1, hx, hy) -> np.ndarray:
+    """Length of each segment p0 -> p1 (in a rectangle's frame, coordinate pairs of arrays)
+    inside the rectangle of half extents hx, hy (Liang-Barsky slabs, elementwise)."""
     lo, hi = np.zeros(p0[0].shape), np.ones(p0[0].shape)
-    for k, h in ((0, hx + grow), (1, hy + grow)):
+    for k, h in ((0, hx), (1, hy)):
         dk = p1[k] - p0[k]
         flat = np.abs(dk) < 1e-12
         safe = np.where(flat, 1.0, dk)
@@ -151,7 +157,7 @@ def over_length(a: np.ndarray, b: np.ndarray, rects: np.ndarray, grow: float = 0
         lo = np.maximum(lo, np.where(flat, np.where(inside, 0.0, 1.0), np.minimum(t0, t1)))
         hi = np.minimum(hi, np.where(flat, np.where(inside, 1.0, 0.0), np.maximum(t0, t1)))
     seg = np.hypot(p1[0] - p0[0], p1[1] - p0[1])
-    return (np.maximum(hi - lo, 0.0) * seg).sum(axis=1)
+    return np.maximum(hi - lo, 0.0) * seg
 
 
 def reach_features(size, bottom: float, env: Surroundings) -> np.ndarray:
