@@ -140,3 +140,25 @@ def test_shipped_models_decide_fast(world):
     scores = pol.direction_scores("box0")
     assert set(scores) == {str(d) for d in DIRECTIONS} and all(0 <= v <= 1 for v in scores.values())
     pol.close()
+
+
+def test_first_untried_walks_a_shared_ranking_like_a_fresh_scan():
+    """Nodes sharing one ranking, each with a growing tried list (its own proposals, sometimes
+    a foreign seed): the per-node cursor answers what a scan of the whole list answers."""
+    from treetamp.heuristics.policy import LearnedPolicy
+
+    pol = LearnedPolicy.__new__(LearnedPolicy)
+    pol._cursors = {}
+    rng = np.random.default_rng(3)
+    ranked = [rng.random(3) for _ in range(30)]
+    nodes: list[list] = [[] for _ in range(4)]
+    for step in range(200):
+        tried = nodes[int(rng.integers(len(nodes)))]
+        seen = {np.asarray(t, dtype=float).tobytes() for t in tried}
+        want = next((s for s in ranked if s.tobytes() not in seen), None)
+        got = pol.first_untried("k", ranked, tried)
+        assert (got is None and want is None) or np.array_equal(got, want), step
+        if got is not None and rng.random() < 0.9:
+            tried.append(got.copy())                  # the search keeps a copy as the child
+        else:
+            tried.append(rng.random(3))               # a seed from elsewhere

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -69,6 +70,7 @@ class LearnedPolicy:
         self._memo = views
         self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
+        self._cursors: dict[tuple, _Cursor] = {}
         self._env: dict[str, Any] = {}
         self._floor: np.ndarray | None = None     # the floor-standing rectangles, for straight_free
 
@@ -152,13 +154,26 @@ class LearnedPolicy:
         ranked = self._ranked.get(key)
         if ranked is None:
             ranked = self._ranked[key] = self.rank_bases(obj, grasp, rng)
-        # Several decision nodes (grasp retries) share one ranking; each proposes its own
-        # next seed it has not tried (the seeds are the ranking's own arrays, compared exactly).
-        seen = {np.asarray(t, dtype=float).tobytes() for t in tried}
-        for s in ranked:
-            if s.tobytes() not in seen:
-                return s.copy()
-        return rng.random(3)
+        s = self.first_untried(key, ranked, tried)
+        return s.copy() if s is not None else rng.random(3)
+
+    def first_untried(self, key, ranked: Sequence[np.ndarray], tried: Sequence[Any]) -> np.ndarray | None:
+        """The best seed of a ranking not in `tried` (compared exactly), or None.
+
+        Several decision nodes (grasp retries) share one ranking; each proposes its own next
+        seed. A node's tried list only grows at its end, so each node keeps what it has seen:
+        rebuilding the set per call was 64 us, most of an unreachable target's iterations."""
+        cur = self._cursors.get((key, id(tried[0]))) if tried else None
+        if cur is None or cur.first is not tried[0] or len(tried) < cur.n or tried[cur.n - 1] is not cur.last:
+            cur = _Cursor(tried[0] if tried else None)
+            if tried:
+                self._cursors[(key, id(tried[0]))] = cur
+        cur.seen.update(np.asarray(t, dtype=float).tobytes() for t in tried[cur.n:])
+        if tried:
+            cur.n, cur.last = len(tried), tried[-1]
+        while cur.i < len(ranked) and ranked[cur.i].tobytes() in cur.seen:
+            cur.i += 1
+        return ranked[cur.i] if cur.i < len(ranked) else None
 
     def base_seeds_to_poses(self, obj: str, grasp, seeds: np.ndarray) -> np.ndarray | None:
         """streams.base_from_seed for many seeds at once: (n, 3) world (x, y, yaw), or None."""
@@ -236,6 +251,18 @@ class LearnedPolicy:
                 first.append(seeds[i])
                 blocked |= near[i]
         return first + later
+
+
+@dataclass
+class _Cursor:
+    """One decision node's walk down a shared base ranking: the first seed it took (its
+    identity), how much of its tried list was read, the seeds seen, the next index to test."""
+
+    first: Any
+    n: int = 0
+    last: Any = None
+    seen: set = field(default_factory=set)
+    i: int = 0
 
 
 def _object(step) -> str:
