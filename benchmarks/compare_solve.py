@@ -6,8 +6,9 @@
 
 Each side runs in its own long-lived process, as a bench worker does: the old one calls
 `planner.solve` per trial (what its bench did), this checkout solves in a `Session` (what
-its bench does now). Trials alternate between the two sides, first one then the other,
-so a change in the machine's load (it swings ~3x here) hits both alike. Scenes are written
+its bench does now; `--fresh`: a `planner.solve` per trial too). Trials alternate between
+the two sides, first one then the other, so a change in the machine's load (it swings ~3x
+here) hits both alike. Scenes are written
 to files once, so both sides load the same bytes. Prints, per family and policy, the
 median of each part of `time_s` and the new/old ratio; `--json FILE` keeps every row.
 """
@@ -25,7 +26,7 @@ from pathlib import Path
 PARTS = ("total", "load", "skeleton", "search")
 
 
-def worker(side: str) -> None:
+def worker(side: str, fresh: bool = False) -> None:
     """Read trials as JSON lines on stdin, answer one JSON line each on stdout."""
     out = os.fdopen(os.dup(1), "w")
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -34,7 +35,7 @@ def worker(side: str) -> None:
     from treetamp.bench.trials import warm_up
 
     warm_up()
-    if side == "new":
+    if side == "new" and not fresh:
         from treetamp.session import Session
 
         solve = Session().solve
@@ -48,12 +49,12 @@ def worker(side: str) -> None:
         out.flush()
 
 
-def _spawn(side: str, src: str | None) -> subprocess.Popen:
+def _spawn(side: str, src: str | None, fresh: bool = False) -> subprocess.Popen:
     env = dict(os.environ)
     if src:
         env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.Popen([sys.executable, __file__, "--worker", side], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, text=True, env=env)
+    cmd = [sys.executable, __file__, "--worker", side] + (["--fresh"] if fresh else [])
+    return subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
 
 
 def _ask(proc: subprocess.Popen, trial: dict) -> dict:
@@ -75,10 +76,12 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--json", help="write every row here")
+    ap.add_argument("--fresh", action="store_true",
+                    help="this checkout too calls planner.solve per trial (no session): a fresh solve")
     ap.add_argument("--worker", choices=["old", "new"], help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        return worker(args.worker)
+        return worker(args.worker, args.fresh)
     if not args.old:
         ap.error("--old SRC is required")
     from treetamp.world.generate import generate_scenes
@@ -94,7 +97,7 @@ def main() -> None:
                 for pol in args.policies.split(","):      # both policies: the same seed
                     trials.append({"family": fam, "scene": spec.name, "path": str(path), "policy": pol,
                                    "repeat": rep, "seed": 1000 * rep + i, "time_limit": args.time_limit})
-    sides = {"old": _spawn("old", args.old), "new": _spawn("new", None)}
+    sides = {"old": _spawn("old", args.old), "new": _spawn("new", None, args.fresh)}
     rows = []
     try:
         for i, t in enumerate(trials):
