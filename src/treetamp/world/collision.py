@@ -95,6 +95,8 @@ class CollisionChecker:
         self.gripper = frozenset(m.hand_links)
         # Links that stand on the floor by construction (the footprint and the arm's mount).
         self.on_floor = frozenset((-1, index["panda_link0"]))
+        self.off_floor = tuple(l for l in self.robot_links if l not in self.on_floor)
+        self.off_hand = tuple(l for l in self.robot_links if l not in self.gripper)
         # Tool point in the hand frame, from the URDF, inverted once for the probe.
         self._tcp_in_hand_inv = _tcp_in_hand_inv(world.urdf_text)
         self._link_aabbs: dict[int, Box] = {}
@@ -144,9 +146,7 @@ class CollisionChecker:
         """Robot links within margin of a body, asked one link at a time: a single-link query
         costs about half a whole-robot one, and most bodies are near one or two links."""
         rb, cid, margin = self.world.robot, self.cid, self.margin
-        links = self.robot_links
-        if name == "floor":
-            links = [l for l in links if l not in self.on_floor]   # the footprint stands on it
+        links = self.off_floor if name == "floor" else self.robot_links   # the footprint stands on it
         body_box = p.getAABB(body, -1, cid)
         for link in self._links_near(self._link_aabbs, body_box, margin, links):
             if p.getClosestPoints(rb, body, margin, linkIndexA=link, physicsClientId=cid):
@@ -163,8 +163,7 @@ class CollisionChecker:
     def _held_vs_robot(self, held: str, held_box: Box) -> str | None:
         """The held object against the robot's links other than the hand that holds it."""
         hb, rb, cid = self.world.bodies[held], self.world.robot, self.cid
-        links = [l for l in self.robot_links if l not in self.gripper]
-        for link in self._links_near(self._link_aabbs, held_box, 0.0, links):
+        for link in self._links_near(self._link_aabbs, held_box, 0.0, self.off_hand):
             for pt in p.getClosestPoints(hb, rb, 0.0, linkIndexB=link, physicsClientId=cid):
                 if pt[8] < -PENETRATION:
                     return f"robot (held {held})"
