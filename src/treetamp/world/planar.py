@@ -140,11 +140,10 @@ class Layer:
         s = np.einsum("pkc,mc->mpk", self.n, pts) - self.d[None]
         return (s < -TOL).all(axis=2)
 
-    def visible(self, p: np.ndarray, qs: np.ndarray) -> np.ndarray:
-        """(M,) whether each segment p -> qs[m] avoids every polygon's interior
-        (Cyrus-Beck clipping against the shrunk half-planes, all at once)."""
-        if not len(self.names) or not len(qs):
-            return np.ones(len(qs), dtype=bool)
+    def _clip(self, p: np.ndarray, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M, P) entry and exit parameters of each segment p -> qs[m] through each polygon
+        (Cyrus-Beck clipping against the shrunk half-planes, all at once); it crosses a
+        polygon's interior where lo < hi."""
         m, (n_poly, k) = len(qs), self.d.shape
         num = (self.d - TOL - self.n @ p).ravel()               # (P K,)
         den = (qs - p) @ self.nt                                # (M, P K)
@@ -155,24 +154,22 @@ class Layer:
         leave = np.where(den > 1e-15, t, np.where((np.abs(den) <= 1e-15) & (num <= 0), -np.inf, np.inf))
         lo = np.maximum(enter.reshape(m, n_poly, k).max(axis=2), 0.0)
         hi = np.minimum(leave.reshape(m, n_poly, k).min(axis=2), 1.0)
-        return ~(lo < hi - 1e-12).any(axis=1)
+        return lo, hi
 
+    def visible(self, p: np.ndarray, qs: np.ndarray) -> np.ndarray:
+        """(M,) whether each segment p -> qs[m] avoids every polygon's interior."""
+        if not len(self.names) or not len(qs):
+            return np.ones(len(qs), dtype=bool)
+        lo, hi = self._clip(p, qs)
+        return ~(lo < hi - 1e-12).any(axis=1)
 
     def clear_fraction(self, p: np.ndarray, q: np.ndarray) -> float:
         """How far (0..1) along p -> q the segment stays out of every polygon's interior."""
         if not len(self.names):
             return 1.0
-        num = (self.d - TOL - self.n @ p).ravel()
-        den = (q - p) @ self.nt
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = num / den
-        n_poly, k = self.d.shape
-        enter = np.where(den < -1e-15, t, -np.inf)
-        leave = np.where(den > 1e-15, t, np.where((np.abs(den) <= 1e-15) & (num <= 0), -np.inf, np.inf))
-        lo = np.maximum(enter.reshape(n_poly, k).max(axis=1), 0.0)
-        hi = np.minimum(leave.reshape(n_poly, k).min(axis=1), 1.0)
-        hit = lo < hi - 1e-12
-        return float(lo[hit].min()) if hit.any() else 1.0
+        lo, hi = self._clip(p, np.asarray(q, dtype=float)[None])
+        hit = lo[0] < hi[0] - 1e-12
+        return float(lo[0][hit].min()) if hit.any() else 1.0
 
 
 def footprint_hits(poses: np.ndarray, rects: tuple[Rect, ...], foot: Footprint) -> np.ndarray:
@@ -306,21 +303,8 @@ def _to_path(pts: np.ndarray, states: list[tuple[int, int]], a0: float, turn: fl
             frac = 1.0
         else:
             frac = done / disc_len if disc_len > 0 else 0.0
-        yaw = a0 + turn * frac
-        if out and math.isclose(out[-1][0], p[0], abs_tol=1e-12) and math.isclose(out[-1][1], p[1], abs_tol=1e-12):
-            # A turn in place: split it so no step exceeds MAX_TURN_STEP.
-            prev = out[-1][2]
-            n = max(1, math.ceil(abs(yaw - prev) / MAX_TURN_STEP - 1e-9))
-            out.pop()
-            out += [(float(p[0]), float(p[1]), prev + (yaw - prev) * m / n) for m in range(n + 1)]
-            continue
-        if out and abs(yaw - out[-1][2]) > MAX_TURN_STEP:
-            prev, (px, py, _) = out[-1][2], out[-1]
-            n = math.ceil(abs(yaw - prev) / MAX_TURN_STEP - 1e-9)
-            out += [(px + (p[0] - px) * m / n, py + (p[1] - py) * m / n, prev + (yaw - prev) * m / n)
-                    for m in range(1, n)]
-        out.append((float(p[0]), float(p[1]), yaw))
-    way = [(float(x), float(y), wrap(a)) for x, y, a in _dedupe_poses(out)]
+        out.append((float(p[0]), float(p[1]), a0 + turn * frac))
+    way = [(float(x), float(y), wrap(a)) for x, y, a in _dedupe_poses(_split_turns(out))]
     return PlanarPath(tuple(way), length)
 
 
@@ -372,12 +356,14 @@ def _spread_turns(path: PlanarPath, disc: Layer) -> PlanarPath:
 
 
 def _split_turns(poses: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
-    """Extra waypoints so no step turns by more than MAX_TURN_STEP (yaws unwrapped)."""
+    """Extra waypoints so no step turns by more than MAX_TURN_STEP (yaws unwrapped); the
+    given poses stay exactly as they are."""
     out = [poses[0]]
     for x, y, a in poses[1:]:
         px, py, pa = out[-1]
         n = max(1, math.ceil(abs(a - pa) / MAX_TURN_STEP - 1e-9))
-        out += [(px + (x - px) * m / n, py + (y - py) * m / n, pa + (a - pa) * m / n) for m in range(1, n + 1)]
+        out += [(px + (x - px) * m / n, py + (y - py) * m / n, pa + (a - pa) * m / n) for m in range(1, n)]
+        out.append((x, y, a))
     return out
 
 
