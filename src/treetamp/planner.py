@@ -216,12 +216,12 @@ def load_spec(scene):
 
 def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, time_limit: float = 60.0,
              k: int = 10, config: SearchConfig | None = None, validate: bool = True,
-             keep_tree: bool = False, check_world=None, renderer=None, views=None) -> SolveResult:
+             keep_tree: bool = False, check_world=None, views=None) -> SolveResult:
     """The solve of `spec` in a World already holding it; `t0` is when loading began.
 
     `check_world` (another World, reloaded for the replay) replaces the fresh one the
-    validation would load; `renderer` and `views` are the learned policy's shared renderer
-    and memo of views (see LearnedPolicy)."""
+    validation would load; `views` is a session's memo of the learned policy's views (see
+    LearnedPolicy)."""
     from treetamp.search.mcts import search
     from treetamp.search.export import tree_to_dict
     from treetamp.skeleton.generate import generate_skeletons
@@ -230,7 +230,7 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
     search_policy = None
     try:
         streams = PickStreams(world)
-        search_policy = make_policy(policy, world, streams, renderer=renderer, views=views)
+        search_policy = make_policy(policy, world, streams, views=views)
         t_load = time.perf_counter()
         domain, sfile = pick_files()
         placing = hasattr(streams, "place_pose")
@@ -315,14 +315,14 @@ def check_policy(name: str) -> None:
                          "<command line>")
 
 
-def make_policy(name: str, world, streams, renderer=None, views=None):
-    """The decision policy; the learned one looks at this world through its own camera
-    (`renderer`, and a memo of `views`, when a session shares them)."""
+def make_policy(name: str, world, streams, views=None):
+    """The decision policy; the learned one looks at this world through the process's
+    height-map renderer (and a session's memo of `views`)."""
     check_policy(name)
     if name == "learned":
         from treetamp.heuristics.policy import LearnedPolicy
 
-        return LearnedPolicy(world, streams, renderer=renderer, views=views)
+        return LearnedPolicy(world, streams, views=views)
     from treetamp.search.policies import RandomPolicy
 
     return RandomPolicy()

@@ -17,10 +17,6 @@ import time
 from treetamp.planner import SolveResult, check_policy, load_spec, solve_in
 from treetamp.search.config import SearchConfig
 
-# PyBullet keeps a removed body's collision and visual shapes (~3.5 kB a body, 60 MB per
-# 1000 reloads of an 18-body scene): a client is replaced after this many scenes, which
-# bounds the memory and costs one robot load (~25 ms) per 250 problems.
-RELOADS_PER_CLIENT = 250
 MAX_VIEWS = 2000            # ~50 kB a view
 
 
@@ -28,7 +24,6 @@ class Session:
     def __init__(self) -> None:
         self._world = None          # plans
         self._check = None          # replays (never the world that planned)
-        self._renderer = None       # the learned policy's height-map renderer
         self._views: dict = {}      # the learned policy's views by (scene, box, models)
         self._reloads = 0
 
@@ -41,13 +36,13 @@ class Session:
         check_policy(policy)
         world = self._load(spec)
         check = self._checker(spec) if validate else None
-        renderer = self._view(spec) if policy == "learned" else None
         if len(self._views) > MAX_VIEWS:
             self._views.clear()
         return solve_in(world, spec, t0, policy, seed, time_limit, k, config, validate, keep_tree,
-                        check_world=check, renderer=renderer, views=self._views)
+                        check_world=check, views=self._views)
 
     def _load(self, spec):
+        from treetamp.world.client import RELOADS_PER_CLIENT
         from treetamp.world.sim import World
 
         self._reloads += 1
@@ -67,19 +62,11 @@ class Session:
             self._check = World(spec)      # validate_plan reloads it with the scene anyway
         return self._check
 
-    def _view(self, spec):
-        """The learned policy's height-map renderer; it switches scenes itself (~0.3 ms)."""
-        from treetamp.heuristics.features import SceneRenderer
-
-        if self._renderer is None:
-            self._renderer = SceneRenderer()
-        return self._renderer
-
     def close(self) -> None:
-        for w in (self._world, self._check, self._renderer):
-            if w is not None and hasattr(w, "close"):
+        for w in (self._world, self._check):
+            if w is not None:
                 w.close()
-        self._world = self._check = self._renderer = None
+        self._world = self._check = None
 
     def __enter__(self) -> "Session":
         return self

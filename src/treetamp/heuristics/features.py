@@ -30,7 +30,7 @@ import treetamp.world  # noqa: F401,I001  (first: it imports pybullet without it
 import pybullet as p  # noqa: E402
 
 from treetamp.streams import grasps as G
-from treetamp.world.client import BulletClient
+from treetamp.world.client import RELOADS_PER_CLIENT, BulletClient, yaw_quat
 from treetamp.world.types import DIRECTIONS, Direction
 
 RES = 48                         # pixels per side, both scales
@@ -79,10 +79,6 @@ def _perspective(fov_deg: float, near: float, far: float) -> list[float]:
     f = 1.0 / math.tan(math.radians(fov_deg) / 2)
     return [f, 0, 0, 0, 0, f, 0, 0, 0, 0, (far + near) / (near - far), -1,
             0, 0, 2 * far * near / (near - far), 0]
-
-
-def _quat(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
 MAX_LINKS = 60                   # boxes per multibody (Bullet's own limit is higher)
@@ -152,7 +148,7 @@ class SceneRenderer(BulletClient):
             self._bodies.append(p.createMultiBody(
                 0, -1, -1, linkMasses=[0.0] * n, linkCollisionShapeIndices=[-1] * n,
                 linkVisualShapeIndices=[self._shape(size) for size, _, _ in chunk],
-                linkPositions=[c for _, c, _ in chunk], linkOrientations=[_quat(yaw) for _, _, yaw in chunk],
+                linkPositions=[c for _, c, _ in chunk], linkOrientations=[yaw_quat(yaw) for _, _, yaw in chunk],
                 linkInertialFramePositions=[(0.0, 0.0, 0.0)] * n,
                 linkInertialFrameOrientations=[(0.0, 0.0, 0.0, 1.0)] * n, linkParentIndices=[0] * n,
                 linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[(0.0, 0.0, 1.0)] * n,
@@ -193,9 +189,6 @@ class SceneRenderer(BulletClient):
 
 
 
-# PyBullet keeps what a removed body leaves behind: the shared renderer is replaced after
-# this many scenes (as session.RELOADS_PER_CLIENT), one new client (~2-20 ms) per 250 problems.
-RELOADS_PER_CLIENT = 250
 _SHARED: dict[int, SceneRenderer] = {}
 
 

@@ -1,7 +1,19 @@
 """One PyBullet DIRECT client owned by an object: connect once, disconnect once, `with` support."""
 from __future__ import annotations
 
+import math
+
 import pybullet as p
+
+# PyBullet keeps what a removed body leaves behind (its collision and visual shapes, ~3.5 kB a
+# body: 60 MB per 1000 reloads of an 18-body scene), so a client that swaps scene after scene
+# is replaced after this many; one new client per 250 problems bounds the memory.
+RELOADS_PER_CLIENT = 250
+
+
+def yaw_quat(yaw: float) -> tuple[float, float, float, float]:
+    """PyBullet's quaternion (x, y, z, w) of a turn by `yaw` about z."""
+    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
 class BulletClient:

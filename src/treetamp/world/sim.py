@@ -21,7 +21,7 @@ import numpy as np
 import pybullet as p
 
 from treetamp.world import robot as R
-from treetamp.world.client import BulletClient
+from treetamp.world.client import BulletClient, yaw_quat
 from treetamp.world.collision import PROBE_PARK, CollisionChecker
 from treetamp.world.ik import ArmIK
 from treetamp.world.kinematics import ArmChain, matrix_quat, quat_matrix
@@ -55,10 +55,6 @@ class _Snapshot:
     fingers: float
     held: tuple[str, Grasp] | None
     boxes: tuple[tuple[str, tuple[float, float, float, float]], ...]
-
-
-def yaw_quat(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
 def pose_matrix(pos, quat) -> np.ndarray:
