@@ -21,14 +21,19 @@ APPROACH_HEIGHTS = (0.0, 0.05, 0.12, 0.25)     # m above the tool point
 APPROACH_WIDTHS = (0.04, 0.10)                 # m each side of the line
 
 
+def inside_table(pts: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
+    """(N, M) whether each 2-D point lies in each rectangle grown by `grow`."""
+    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = pts[:, :1] - cx, pts[:, 1:2] - cy
+    return (np.abs(c * dx + s * dy) <= hx + grow) & (np.abs(-s * dx + c * dy) <= hy + grow)
+
+
 def _inside(pts: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
     """(N,) whether each 2-D point lies in any rectangle grown by `grow`."""
     if len(rects) == 0:
         return np.zeros(len(pts), dtype=bool)
-    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))
-    c, s = np.cos(yaw), np.sin(yaw)
-    dx, dy = pts[:, :1] - cx, pts[:, 1:2] - cy
-    return ((np.abs(c * dx + s * dy) <= hx + grow) & (np.abs(-s * dx + c * dy) <= hy + grow)).any(axis=1)
+    return inside_table(pts, rects, grow).any(axis=1)
 
 
 def _first(hit: np.ndarray) -> float:

@@ -27,7 +27,8 @@ import math
 import numpy as np
 
 from treetamp.heuristics import reach as RC
-from treetamp.heuristics.approach import APPROACH_HEIGHTS, APPROACH_NONE, APPROACH_STEPS, APPROACH_WIDTHS, N_APPROACH
+from treetamp.heuristics.approach import (APPROACH_HEIGHTS, APPROACH_NONE, APPROACH_STEPS, APPROACH_WIDTHS,
+                                          N_APPROACH, inside_table)
 from treetamp.streams import grasps as G
 from treetamp.streams.pick import REACH, RING_MIN, SIDE_SPREAD, YAW_SPREAD
 from treetamp.world import robot as R
@@ -104,14 +105,6 @@ def _corridors(a: np.ndarray, b: np.ndarray, env: RC.Surroundings, h: np.ndarray
     return low, tall
 
 
-def _inside(pts: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
-    """(N, M) approach._inside before its any(): the point-in-rectangle table."""
-    cx, cy, hx, hy, yaw = (rects[:, i][None, :] for i in range(5))
-    c, s = np.cos(yaw), np.sin(yaw)
-    dx, dy = pts[:, :1] - cx, pts[:, 1:2] - cy
-    return (np.abs(c * dx + s * dy) <= hx + grow) & (np.abs(-s * dx + c * dy) <= hy + grow)
-
-
 def _first(hit: np.ndarray) -> np.ndarray:
     """approach._first along the last axis (the steps)."""
     return np.where(hit.any(axis=-1), APPROACH_STEPS[np.argmax(hit, axis=-1)], APPROACH_NONE)
@@ -130,7 +123,7 @@ def approach_features(size, bottom: float, env: RC.Surroundings) -> np.ndarray:
     h = np.array([bottom + geo[di][2] + size[2] / 2 for di in side])     # approach.py's own sum
 
     def table(rects, grow):
-        return _inside(pts, rects, grow).reshape(len(side), ns, -1) if len(rects) else None
+        return inside_table(pts, rects, grow).reshape(len(side), ns, -1) if len(rects) else None
 
     tables = table(env.floor[:env.n_tables], 0.0)
     floors = table(env.floor[env.n_tables:], 0.05)
