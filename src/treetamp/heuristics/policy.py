@@ -79,8 +79,10 @@ class LearnedPolicy:
         """(images, scalars, direction probabilities (5,), embedding, reach features) of a box,
         cached."""
         v = self._views.get(obj)
-        key = (self.world.spec, obj, id(self.models))
-        if v is None and self._memo is not None:
+        if v is not None:
+            return v
+        key = (self.world.spec, obj, id(self.models))   # hashing a spec: only on a miss here
+        if self._memo is not None:
             v = self._views[obj] = self._memo.get(key)
         if v is None:
             spec = self.world.spec
