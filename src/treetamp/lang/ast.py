@@ -193,6 +193,7 @@ class StreamFile:
     predicates: tuple[StreamPredicate, ...] = ()
     rules: tuple[Rule, ...] = ()
     file: str = "<stream>"
+    warnings: tuple[str, ...] = field(default=(), compare=False)
 
     def predicate_arities(self) -> dict[str, int]:
         out: dict[str, int] = {}

@@ -29,7 +29,7 @@ def _header(node: SList, reader: Reader, kind: str) -> str:
 
 
 def parse_domain(text: str, file: str = "<domain>") -> Domain:
-    reader = Reader(file)
+    reader = Reader(file, declare_functions=True)
     node = parse_sexpr(text, file)
     name = _header(node, reader, "domain")
     secs = sections(node, reader, DOMAIN_SECTIONS, "a domain")

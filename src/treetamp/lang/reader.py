@@ -21,6 +21,10 @@ class Reader:
     constants: set[str] = field(default_factory=set)
     check_constants: bool = True
     warnings: list[str] = field(default_factory=list)
+    # Lax like PDDLStream (its domains use cost functions they never declare): an undeclared
+    # function is declared by its first use, with that arity, and warned about.
+    declare_functions: bool = False
+    implicit_functions: dict[str, tuple[int, int]] = field(default_factory=dict)  # -> first use
 
     # -- errors -------------------------------------------------------------------------
     def error(self, message: str, node=None, parent: SList | None = None) -> InputError:
@@ -161,10 +165,22 @@ class Reader:
         if name == "total-cost" and name not in self.functions:
             self.functions["total-cost"] = ()
         if name not in self.functions:
-            raise self.error(f"undeclared function {name!r}; declare it in (:functions ...)", name, node)
+            if not self.declare_functions:
+                raise self.error(f"undeclared function {name!r}; declare it in (:functions ...)", name, node)
+            if name in self.predicates:
+                raise self.error(f"{name!r} is a predicate, not a function; declare the function "
+                                 "in (:functions ...)", name, node)
+            self.functions[str(name)] = tuple(Param(f"?x{i}") for i in range(len(args)))
+            self.implicit_functions[str(name)] = position(name)
+            self.warn(f"function {name!r} is not declared in (:functions ...); declared with "
+                      f"{len(args)} argument(s), as used here", name)
         want = len(self.functions[name])
         if want != len(args):
-            raise self.error(f"function {name!r} takes {want} argument(s), found {len(args)}", name, node)
+            first = self.implicit_functions.get(str(name))
+            how = (f" (as first used, undeclared, at line {first[0]}, column {first[1]})"
+                   if first else "")
+            raise self.error(f"function {name!r} takes {want} argument(s){how}, found {len(args)}",
+                             name, node)
         return FuncTerm(str(name), args)
 
     def amount(self, node, scope: set[str]) -> float | FuncTerm:

@@ -45,23 +45,50 @@ def parse_streams(text: str, file: str = "<stream>", domain: Domain | None = Non
         elif key == ":rule":
             rules.append(_rule(sec, reader))
         else:
-            if len(sec) != 3:
-                raise reader.error(f"expected '({key} (HEAD ?args) (and ...))'", sec)
-            head = reader.slist(sec[1], "the head, such as (Dist ?q1 ?q2)", sec)
-            params = reader.typed_list(head[1:], True, head)
-            scope = {p.name for p in params}
-            dom = _conjunction(sec[2], reader, scope, ":domain")
-            args = tuple(p.name for p in params)
+            head, dom = _head_and_domain(sec, reader)
             if key == ":function":
-                reader.functions.setdefault(str(head[0]), params)
-                functions.append(StreamFunction(FuncTerm(str(head[0]), args), dom))
+                functions.append(_function(head, reader, dom, domain))
             else:
-                predicates.append(StreamPredicate(reader.atom(head, scope), dom))
+                predicates.append(StreamPredicate(reader.atom(head, {str(a) for a in head[1:]}), dom))
     names = [s.name for s in streams]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise reader.error(f"stream {sorted(dup)[0]!r} is defined twice", node)
-    return StreamFile(name, tuple(streams), tuple(functions), tuple(predicates), tuple(rules), file)
+    return StreamFile(name, tuple(streams), tuple(functions), tuple(predicates), tuple(rules), file,
+                      tuple(reader.warnings))
+
+
+def _head_and_domain(sec: SList, reader: Reader) -> tuple[SList, tuple[Atom, ...]]:
+    """`(:function HEAD DOMAIN)` or `(:predicate HEAD DOMAIN)`. PDDLStream also takes them
+    without DOMAIN (`(:function (MoveCost))`): read as the empty conjunction, with a warning."""
+    key = sec[0]
+    shape = f"'({key} (HEAD ?args) (and ...))'"
+    if len(sec) < 2:
+        raise reader.error(f"expected {shape}; found nothing after {key}", sec)
+    if len(sec) > 3:
+        raise reader.error(f"expected {shape}; found {len(sec) - 3} more item(s) after the domain",
+                           sec[3], sec)
+    head = reader.slist(sec[1], "the head, such as (Dist ?q1 ?q2)", sec)
+    if not head:
+        raise reader.error(f"expected a {key[1:]} name in the head, found '()'", head, sec)
+    reader.symbol(head[0], f"a {key[1:]} name", head)
+    scope = {p.name for p in reader.typed_list(head[1:], True, head)}
+    if len(sec) == 2:
+        reader.warn(f"{key} {head[0]!r} has no domain facts; read as '(and)' (no condition)", sec)
+        return head, ()
+    return head, _conjunction(sec[2], reader, scope, ":domain")
+
+
+def _function(head: SList, reader: Reader, dom: tuple[Atom, ...], domain: Domain | None
+              ) -> StreamFunction:
+    """A function declared by the domain (or earlier here) must keep its arity."""
+    name, params = str(head[0]), reader.typed_list(head[1:], True, head)
+    if name in reader.functions and len(reader.functions[name]) != len(params):
+        where = "the domain" if domain is not None and name in domain.functions else "this file"
+        raise reader.error(f"function {name!r} takes {len(reader.functions[name])} argument(s) in "
+                           f"{where}, found {len(params)}", head[0], head)
+    reader.functions.setdefault(name, params)
+    return StreamFunction(FuncTerm(name, tuple(p.name for p in params)), dom)
 
 
 def _variables(node, reader: Reader, what: str, parent: SList) -> tuple[str, ...]:
