@@ -107,10 +107,37 @@ def holds(f: Formula, facts: FactIndex, objects: Objects, subst: Mapping[str, st
         return any(holds(p, facts, objects, subst) for p in f.parts)
     if isinstance(f, Imply):
         return not holds(f.condition, facts, objects, subst) or holds(f.consequence, facts, objects, subst)
-    if isinstance(f, (Exists, Forall)):
-        test = any if isinstance(f, Exists) else all
-        return test(holds(f.body, facts, objects, s) for s in assignments(f.params, objects, subst))
+    if isinstance(f, Exists):
+        return any(holds(f.body, facts, objects, s)
+                   for s in relevant(f.params, positive_atoms(f.body), facts, objects, subst))
+    if isinstance(f, Forall):
+        # Only assignments meeting an implication's condition can make the forall false.
+        seeds = positive_atoms(f.body.condition) if isinstance(f.body, Imply) else []
+        return all(holds(f.body, facts, objects, s)
+                   for s in relevant(f.params, seeds, facts, objects, subst))
     raise TypeError(f"not a formula: {f!r}")
+
+
+def relevant(params: Sequence[Param], seeds: Sequence[Atom], facts: FactIndex, objects: Objects,
+             subst: Mapping[str, str]) -> Iterator[dict[str, str]]:
+    """The assignments of `params` under which every seed atom is a fact (all assignments
+    when no seed mentions a parameter): what a quantifier needs to look at, found by a join
+    instead of the product over all objects."""
+    names = {p.name for p in params}
+    seeds = [a for a in seeds if set(a.args) & names]
+    if not seeds:
+        yield from assignments(params, objects, subst)
+        return
+    seen: set[tuple[str, ...]] = set()
+    for m in match(seeds, facts, {k: v for k, v in subst.items() if k not in names}):
+        missing = [p for p in params if p.name not in m]
+        for full in assignments(missing, objects, m) if missing else [m]:
+            key = tuple(full[p.name] for p in params)
+            if key not in seen:
+                seen.add(key)
+                s = dict(subst)
+                s.update(zip((p.name for p in params), key))
+                yield s
 
 
 def assignments(params: Sequence[Param], objects: Objects, subst: Mapping[str, str]

@@ -66,6 +66,8 @@ class SearchConfig:
     # When every branch is dead and some continuous decision was closed by the cap alone,
     # double the cap and go on, at most this many times (0: stop at the first "exhausted").
     cap_doublings: int = 2
+    # Open first the skeletons that act on objects a failure blamed (mcts._Skeletons).
+    failure_guided: bool = True
     # Stop at the first complete plan (the paper), or keep improving until the budget ends.
     stop_at_first_plan: bool = True
     # Optional iteration cap, on top of the time budget (tests, benchmarks of equal work).

@@ -5,6 +5,7 @@ Also where branches are opened, so that every node is born in one place with one
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import replace
 from types import MappingProxyType
 from typing import Any
@@ -72,6 +73,9 @@ class Expander:
         self._runner_rng = derive_rng(rng)
         self._root_state: Any = _NOT_STARTED
         self.nodes = 0
+        # Real objects that failed steps named and their branch never acts on (mcts._Skeletons).
+        self.blame: Counter[str] = Counter()
+        self.new_blame = False
 
     def _node(self, kind: NodeKind, parent: Node | None, **fields: Any) -> Node:
         node = Node(id=self.nodes, kind=kind, parent=parent,
@@ -106,9 +110,14 @@ class Expander:
         assert seg is not None, "only decision and transition nodes make children"
         choice = None
         if seg.kind == "decision":
+            if seg.decision.dynamic and node.choices is None:
+                failed = self._ask_choices(node, seg)
+                if failed is not None:
+                    return failed
             choice = self._propose(node, seg)
             if choice is None:
-                untried = seg.decision.kind == "discrete" and len(node.children) < len(seg.decision.choices)
+                untried = (seg.decision.kind == "discrete"
+                           and len(node.children) < len(node.decision_choices() or ()))
                 if untried:
                     node.deferred = True
                 else:
@@ -124,6 +133,9 @@ class Expander:
             failure = self._check(step, outcome, bindings)
             if failure is not None:
                 self._attempt_done(node, seg, repeatable)
+                if outcome.exhausted and seg.kind == "decision":
+                    node.exhausted = True      # a generator that stopped: no later draw
+                self._blame(step, node)
                 self.failures.add(failure)
                 r = reward(node.level, node.branch.depth_total, cost, False, self.config)
                 return self._node("terminal", node, branch=node.branch, level=node.level,
@@ -135,6 +147,37 @@ class Expander:
                 state = outcome.state
         self._attempt_done(node, seg, repeatable)
         return self._advance(node, node.level + 1, bindings, state, cost, choice)
+
+    def _blame(self, step: Step, node: Node) -> None:
+        acted = node.branch.acted_on
+        for name in step_inputs(step):
+            if not is_placeholder(name) and name not in acted:
+                if name not in self.blame:
+                    self.new_blame = True
+                self.blame[name] += 1
+
+    def _ask_choices(self, node: Node, seg: Segment) -> Node | None:
+        """A list function's choices, asked once per node; a failed call ends the node."""
+        step = seg.steps[0]
+        ask = getattr(self.runner, "choices", None)
+        try:
+            got = (ask(step, MappingProxyType(node.bindings), node.state) if ask is not None else
+                   Failure(step.name, "no-choices", describe_inputs(step, node.bindings),
+                           "the runner has no choices() for a dynamic decision"))
+        except Exception as exc:  # noqa: BLE001 - the contract says runners do not raise
+            got = Failure(step.name, "exception", describe_inputs(step, node.bindings),
+                          f"{type(exc).__name__}: {exc}")
+        if isinstance(got, Failure):
+            node.choices = ()
+            node.exhausted = True
+            self.failures.add(got)
+            r = reward(node.level, node.branch.depth_total, node.motion_cost, False, self.config)
+            return self._node("terminal", node, branch=node.branch, level=node.level,
+                              bindings=dict(node.bindings), state=node.state,
+                              motion_cost=node.motion_cost, step=str(step), failure=got,
+                              reward=r, value=r, alive=False)
+        node.choices = tuple(got)
+        return None
 
     @staticmethod
     def _attempt_done(node: Node, seg: Segment, repeatable: bool) -> None:
@@ -158,6 +201,10 @@ class Expander:
     def _propose(self, node: Node, seg: Segment) -> Any:
         decision = seg.decision
         assert decision is not None
+        if decision.draws:
+            return len(node.children)   # a generator: the i-th child is its i-th draw
+        if decision.dynamic:
+            decision = replace(decision, choices=node.choices or ())
         step = seg.steps[0]
         tried = node.tried()
         if node.deferred:

@@ -18,11 +18,23 @@ DecisionKind = Literal["discrete", "continuous"]
 
 @dataclass(frozen=True)
 class Decision:
-    """A free choice inside a step: one of `choices`, or a seed in [0, 1]^dim."""
+    """A free choice inside a step: one of `choices`, or a seed in [0, 1]^dim.
+
+    Two forms come from streams whose values only the stream can make:
+    - continuous with `dim == 0`: a generator. The policy is not asked; the i-th child of the
+      node is the stream's i-th draw (the choice passed to the runner is i).
+    - discrete with `dynamic=True`: a list function. The choices depend on the bound inputs,
+      so each node asks `runner.choices(...)` once, before its first child.
+    """
 
     kind: DecisionKind
     choices: tuple[Any, ...] = ()
     dim: int = 0
+    dynamic: bool = False
+
+    @property
+    def draws(self) -> bool:
+        return self.kind == "continuous" and self.dim == 0
 
 
 @dataclass(frozen=True)
@@ -53,6 +65,9 @@ class Outcome:
     motion_cost: float = 0.0
     failure: Failure | None = None
     deterministic: bool = False
+    # A failed draw at a decision that can give nothing more (a generator that stopped): the
+    # node makes no more children.
+    exhausted: bool = False
 
 
 class StepRunner(Protocol):
@@ -69,6 +84,14 @@ class StepRunner(Protocol):
         `choice` is the policy's value for a decision step, None otherwise. Must not raise:
         an exception inside a stream is reported as a failed Outcome.
         """
+
+
+class DynamicChoices(Protocol):
+    """Optional runner method for `Decision(dynamic=True)` steps."""
+
+    def choices(self, step: Step, bindings: Mapping[str, Any], state: Any
+                ) -> tuple[Any, ...] | Failure:
+        """The choices of this step on these inputs (a Failure when the call failed)."""
 
 
 class Policy(Protocol):

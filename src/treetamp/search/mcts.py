@@ -17,7 +17,10 @@ from treetamp.search.nodes import Node
 from treetamp.search.plan import PlanStep, best_success, extract_plan, mark_plan_path
 from treetamp.search.tree import backup, child_select, expand_test, refresh
 from treetamp.search.ucb import select_ucb
-from treetamp.skeleton.types import Skeleton
+from treetamp.skeleton.types import Skeleton, is_placeholder
+
+# How many unopened skeletons the failure-guided rule looks at.
+LOOKAHEAD = 64
 
 StopReason = Literal["solved", "time", "exhausted", "max-iterations"]
 
@@ -96,19 +99,59 @@ def _widen_caps(root: Node, config: SearchConfig, rounds: int) -> SearchConfig |
 
 
 class _Skeletons:
-    """The lazy skeleton source: pulled one at a time, cheapest first as the caller orders them."""
+    """The lazy skeleton source: pulled one at a time, cheapest first as the caller orders them.
+
+    Failure-guided opening (config.failure_guided): a step that failed on a real object its
+    branch never acts on (a test `CFree a #p b p-b` failing where box b stands, in a skeleton
+    that never moves b) *blames* that object. The next skeleton opened is then the first
+    one, in the caller's order, whose actions take the most-blamed objects as arguments, and
+    such a skeleton is opened without waiting for the widening count. This only reorders the
+    skeletons: every one is still opened in time, so no solution is lost.
+    """
 
     def __init__(self, skeletons: Iterable[Skeleton]) -> None:
         self._it: Iterator[Skeleton] = iter(skeletons)
+        self._pending: list[Skeleton] = []
         self.more = True
 
-    def next(self) -> Skeleton | None:
+    def _fill(self, upto: int) -> None:
+        while len(self._pending) < upto:
+            sk = next(self._it, None)
+            if sk is None:
+                break
+            self._pending.append(sk)
+
+    def next(self, blame: Counter | None = None, lookahead: int = 0) -> Skeleton | None:
         if not self.more:
             return None
-        sk = next(self._it, None)
-        if sk is None:
+        self._fill(max(1, lookahead) if blame else 1)
+        if not self._pending:
             self.more = False
-        return sk
+            return None
+        pick = 0
+        if blame:
+            scores = [_score(sk, blame) for sk in self._pending]
+            best = max(scores)
+            if best[0] > 0:
+                pick = scores.index(best)
+        return self._pending.pop(pick)
+
+    def has_blamed(self, blame: Counter, lookahead: int) -> bool:
+        self._fill(lookahead)
+        return any(_score(sk, blame)[0] > 0 for sk in self._pending)
+
+
+def acted_on(skeleton: Skeleton) -> set[str]:
+    return {a for step in skeleton.actions for a in step.args if not is_placeholder(a)}
+
+
+def _score(skeleton: Skeleton, blame: Counter) -> tuple[int, int]:
+    """How much blame the skeleton's actions address, and how early (moving the blocker
+    first, not after the failing step)."""
+    total = sum(blame[o] for o in acted_on(skeleton) if o in blame)
+    first = next((i for i, a in enumerate(skeleton.actions) if any(x in blame for x in a.args)),
+                 len(skeleton.actions))
+    return (total, -first) if total else (0, 0)
 
 
 def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
@@ -139,8 +182,11 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
             stop = "time"
             break
         branch: Node | None = None
-        if source.more and _wants_new_branch(root, root.visits + 1, config.skeleton_widening):
-            skeleton = source.next()
+        guided = config.failure_guided and bool(ex.blame)
+        if source.more and (_wants_new_branch(root, root.visits + 1, config.skeleton_widening)
+                            or (guided and ex.new_blame and source.has_blamed(ex.blame, LOOKAHEAD))):
+            ex.new_blame = False
+            skeleton = source.next(ex.blame if guided else None, LOOKAHEAD)
             if skeleton is not None:
                 branch = ex.open_branch(root, skeleton)
         if branch is None:

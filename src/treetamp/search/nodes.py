@@ -59,6 +59,15 @@ class Branch:
     index: int
 
     @property
+    def acted_on(self) -> frozenset[str]:
+        """The real objects this skeleton's actions take as arguments."""
+        got = self.__dict__.get("_acted")
+        if got is None:
+            got = frozenset(a for s in self.skeleton.actions for a in s.args if not a.startswith("#"))
+            object.__setattr__(self, "_acted", got)
+        return got
+
+    @property
     def depth_total(self) -> int:
         """The paper's depth_i: how many depths a complete binding passes through."""
         return len(self.segments)
@@ -94,6 +103,7 @@ class Node:
     exhausted: bool = False             # no new child could differ: policy declined / deterministic
     deferred: bool = False              # discrete: the policy pruned the rest until all children die
     on_plan: bool = False               # on the path of the returned plan
+    choices: tuple[Any, ...] | None = field(default=None, repr=False)  # a dynamic decision's, once asked
 
     @property
     def is_terminal(self) -> bool:
@@ -105,6 +115,15 @@ class Node:
         if self.kind not in ("decision", "transition") or self.branch is None:
             return None
         return self.branch.segments[self.level]
+
+    def decision_choices(self) -> tuple[Any, ...] | None:
+        """This node's discrete choices; None for a dynamic decision not asked yet."""
+        seg = self.segment
+        if seg is None or seg.decision is None:
+            return None
+        if seg.decision.dynamic:
+            return self.choices
+        return seg.decision.choices
 
     def alive_children(self) -> list[Node]:
         return [c for c in self.children if c.alive]

@@ -27,7 +27,8 @@ def can_expand(node: Node, config: SearchConfig) -> bool:
     assert seg.decision is not None
     if seg.decision.kind == "discrete":
         # One child per choice, so "some choice untried" is a count.
-        return n < len(seg.decision.choices)
+        choices = node.decision_choices()
+        return choices is None or n < len(choices)
     cap = config.max_continuous_children
     return cap is None or n < cap
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field, replace
+from typing import Collection
 
-from treetamp.lang.ast import (And, Atom, Domain, Not, Problem, StreamFile, When, subeffects,
-                               subformulas)
+from treetamp.lang.ast import (And, Atom, Axiom, Domain, Forall, Formula, Imply, Not, Problem,
+                               StreamFile, When, subeffects, subformulas)
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
 from treetamp.skeleton.instantiate import instantiate, optimistic_problem
 from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, top_k
@@ -29,18 +30,18 @@ class SkeletonReport:
 
 
 def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k: int = 10,
-                       max_levels: int = 8, max_ask: int = 2000, timeout_s: float = 60.0
-                       ) -> SkeletonReport:
+                       max_levels: int = 8, max_ask: int = 2000, timeout_s: float = 60.0,
+                       decided: Collection[tuple[str, tuple[str, ...]]] = ()) -> SkeletonReport:
     """The K cheapest distinct, loopless skeletons (fewer when the plan space runs out).
 
     Top-k planners return the same skeleton under other placeholder names and the same plan
     with loops inserted, so we ask for more plans (doubling) until K survive.
     """
     start = time.perf_counter()
-    opt = instantiate(domain, streams, problem, max_levels=max_levels)
+    opt = instantiate(domain, streams, problem, max_levels=max_levels, decided=decided)
     names = NameMap()
     constants = {t.name: v for t, v in problem.numeric_init if not t.args}
-    guarded, oproblem = guard_goal(domain, optimistic_problem(problem, opt))
+    guarded, oproblem = guard_goal(bound_foralls(domain, streams), optimistic_problem(problem, opt))
     # The planner never sees a problem's name (output.sas has none): one fixed name lets the
     # scenes of a family that pose the same problem share plancache entries.
     oproblem = replace(oproblem, name=PROBLEM_NAME)
@@ -98,7 +99,72 @@ def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
                     for a in f.args if not a.startswith("?")}
     constants = domain.constants + tuple(o for o in problem.objects if o.name in goal_objects)
     objects = tuple(o for o in problem.objects if o.name not in goal_objects)
-    actions = tuple(replace(a, precondition=And((a.precondition, Not(problem.goal))))
-                    for a in domain.actions)
-    return replace(domain, constants=constants, actions=actions), replace(problem, objects=objects)
+    guard: Formula = Not(problem.goal)
+    axioms, predicates = domain.axioms, domain.predicates
+    if not _literal(problem.goal) and (domain.axioms or not needs_split_free(domain)):
+        # (not GOAL) of a conjunction is a disjunction, which Fast Downward splits into one
+        # operator per disjunct: K* then returns every plan once per combination of copies
+        # (2^5 of the same 5-action plan). A derived goal atom keeps one operator per action;
+        # axioms already rule out LM-cut, so it costs nothing there.
+        head = Atom(GOAL_PREDICATE, ())
+        axioms = axioms + (Axiom(head, (), problem.goal),)
+        predicates = {**predicates, GOAL_PREDICATE: ()}
+        guard = Not(head)
+    actions = tuple(replace(a, precondition=And((a.precondition, guard))) for a in domain.actions)
+    return (replace(domain, constants=constants, actions=actions, axioms=axioms, predicates=predicates),
+            replace(problem, objects=objects))
 
+
+GOAL_PREDICATE = "treetamp-goal-reached"
+
+
+def _literal(f: Formula) -> bool:
+    return isinstance(f, Atom) or (isinstance(f, Not) and isinstance(f.arg, Atom)) or (
+        isinstance(f, And) and len(f.parts) == 1 and _literal(f.parts[0]))
+
+
+def needs_split_free(domain: Domain) -> bool:
+    """Domains without axioms keep LM-cut: there the disjunctive guard is kept (a goal of one
+    literal never splits; the pick domain's goals are single atoms)."""
+    return True
+
+
+
+def bound_foralls(domain: Domain, streams: StreamFile) -> Domain:
+    """The planner's copy of the domain: in `(forall (?b2 ?p2) (imply COND (CFree ?b ?p ?b2 ?p2)))`
+    COND also gets the domain facts of the stream certifying CFree, e.g. `(Pose ?b ?p)`.
+
+    The certified fact implies those facts, so only assignments where they hold can matter;
+    without them Fast Downward grounds the forall's axiom for ?b ?p over every object pair
+    (2.8 s per planner call on PDDLStream's 2-D `blocked`). The planner sees a relaxation at
+    worst; SkeletonBuilder replays every plan against the original precondition.
+    """
+    certifiers: dict[str, list] = {}
+    for st in streams.streams:
+        for a in st.certified:
+            certifiers.setdefault(a.predicate, []).append((st, a))
+
+    def implied(atom: Atom) -> tuple[Atom, ...]:
+        cands = certifiers.get(atom.predicate, [])
+        if len(cands) != 1:
+            return ()
+        st, cert = cands[0]
+        subst = dict(zip(cert.args, atom.args))
+        out = []
+        for d in st.domain:
+            if all(x in subst for x in d.args):
+                out.append(Atom(d.predicate, tuple(subst[x] for x in d.args)))
+        return tuple(out)
+
+    def rewrite(f: Formula) -> Formula:
+        if isinstance(f, Forall) and isinstance(f.body, Imply) and isinstance(f.body.consequence, Atom):
+            extra = implied(f.body.consequence)
+            if extra:
+                return Forall(f.params, Imply(And((f.body.condition,) + extra), f.body.consequence))
+            return f
+        if isinstance(f, And):
+            return And(tuple(rewrite(p) for p in f.parts))
+        return f
+
+    actions = tuple(replace(a, precondition=rewrite(a.precondition)) for a in domain.actions)
+    return replace(domain, actions=actions) if actions != domain.actions else domain

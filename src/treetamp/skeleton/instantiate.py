@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Collection
 
 from treetamp.lang.ast import Atom, Domain, Param, Problem, StreamFile
 from treetamp.lang.semantics import Fact, FactIndex, fact, match
@@ -41,14 +42,17 @@ def _output_type(var: str, certified: tuple[Atom, ...], domain: Domain) -> str:
 
 
 def instantiate(domain: Domain, streams: StreamFile, problem: Problem, max_levels: int = 8,
-                max_instances: int = 20000) -> Optimistic:
+                max_instances: int = 20000,
+                decided: Collection[tuple[str, tuple[str, ...]]] = ()) -> Optimistic:
     """Apply every stream and rule to the facts in layers until nothing new or the bounds.
 
     A stream instance is identified by (stream, inputs): it contributes one placeholder per
-    output however many layers see it, which keeps the optimistic problem finite.
+    output however many layers see it, which keeps the optimistic problem finite. Instances
+    in `decided` were evaluated already (tests on real objects): the facts of the true ones
+    are in the problem's init, the false ones must not be assumed.
     """
     facts = FactIndex(fact(a) for a in problem.init)
-    seen: set[tuple[str, tuple[str, ...]]] = set()
+    seen: set[tuple[str, tuple[str, ...]]] = set(decided)
     opt = Optimistic(facts, [], {}, {})
     counters: dict[str, int] = {}
     items = [(s.name, s.inputs, s.domain, s.outputs, s.certified, False) for s in streams.streams]

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from treetamp.lang.ast import (And, Atom, Domain, Exists, Forall, Formula, Imply, Not, Or, Problem,
                                StreamFile)
 from treetamp.lang.semantics import (Fact, FactIndex, Objects, assignments, basic_facts, derive,
-                                     fact, holds, successor)
+                                     fact, holds, positive_atoms, relevant, successor)
 from treetamp.skeleton.instantiate import Instance, Optimistic
 from treetamp.skeleton.types import ActionStep, Skeleton, Step, StreamStep, is_placeholder
 
@@ -32,7 +32,7 @@ def support(f: Formula, facts: FactIndex, objects: Objects, subst: dict[str, str
                 return [g] + inner
         return [g]
     if isinstance(f, Not):
-        return [] if not holds(f.arg, facts, objects, subst) else None
+        return refute(f.arg, facts, objects, subst, axioms)
     if isinstance(f, And):
         out: list[Fact] = []
         for p in f.parts:
@@ -58,7 +58,79 @@ def support(f: Formula, facts: FactIndex, objects: Objects, subst: dict[str, str
                 return got
         return None
     if isinstance(f, Forall):
-        return [] if holds(f, facts, objects, subst) else None
+        # Only the assignments that meet an implication's condition need support: PDDLStream's
+        # `(forall (?b2 ?p2) (imply (AtPose ?b2 ?p2) (CFree ?b ?p ?b2 ?p2)))` asks one CFree
+        # test per box where it stands.
+        seeds = positive_atoms(f.body.condition) if isinstance(f.body, Imply) else []
+        out = []
+        for s in relevant(f.params, seeds, facts, objects, subst):
+            got = support(f.body, facts, objects, s, axioms)
+            if got is None:
+                return None
+            out += got
+        return out
+    raise TypeError(f)
+
+
+def refute(f: Formula, facts: FactIndex, objects: Objects, subst: dict[str, str],
+           axioms: dict[str, list]) -> list[Fact] | None:
+    """Ground facts whose truth keeps `f` false (None if `f` holds): `support` of `(not f)`.
+
+    A negated derived predicate built from tests (PDDLStream's `(not (UnsafePose ?b ?p))`,
+    UnsafePose existing when some box's pose is not CFree) is refuted by the CFree facts of
+    the boxes where they stand: those tests become steps of the operator plan.
+    """
+    if isinstance(f, Atom):
+        if f.predicate == "=":
+            return [] if not holds(f, facts, objects, subst) else None
+        g = fact(f, subst)
+        if g in facts:
+            return None
+        out: list[Fact] = []
+        for ax in axioms.get(f.predicate, ()):
+            s = dict(zip((p.name for p in ax.params), g[1:]))
+            got = refute(ax.body, facts, objects, s, axioms)
+            if got is None:
+                return None
+            out += got
+        return out
+    if isinstance(f, Not):
+        return support(f.arg, facts, objects, subst, axioms)
+    if isinstance(f, And):
+        best = None
+        for p in f.parts:
+            got = refute(p, facts, objects, subst, axioms)
+            if got is not None and (best is None or len(got) < len(best)):
+                best = got
+                if not got:
+                    break
+        return best
+    if isinstance(f, Or):
+        out = []
+        for p in f.parts:
+            got = refute(p, facts, objects, subst, axioms)
+            if got is None:
+                return None
+            out += got
+        return out
+    if isinstance(f, Imply):
+        cond = support(f.condition, facts, objects, subst, axioms)
+        cons = refute(f.consequence, facts, objects, subst, axioms) if cond is not None else None
+        return None if cons is None else cond + cons
+    if isinstance(f, Exists):
+        out = []
+        for s in relevant(f.params, positive_atoms(f.body), facts, objects, subst):
+            got = refute(f.body, facts, objects, s, axioms)
+            if got is None:
+                return None
+            out += got
+        return out
+    if isinstance(f, Forall):
+        for s in assignments(f.params, objects, subst):
+            got = refute(f.body, facts, objects, s, axioms)
+            if got is not None:
+                return got
+        return None
     raise TypeError(f)
 
 

@@ -1,0 +1,94 @@
+"""Stream kinds: how a Python callable behind a stream name becomes a node of the tree.
+
+| kind       | the callable                          | in the tree                              |
+|------------|---------------------------------------|------------------------------------------|
+| Generator  | `fn(*inputs)` -> iterable of outputs   | continuous decision, i-th child = i-th draw |
+| Sampler    | `fn(*inputs, seed)` -> outputs or None | continuous decision, the policy picks seed |
+| ListFn     | `fn(*inputs)` -> list of outputs       | discrete decision over the list           |
+| Function   | `fn(*inputs)` -> outputs or None       | transition step (called once per inputs)  |
+| Test       | `fn(*inputs)` -> bool                  | transition step without outputs           |
+| Cost       | `fn(*inputs)` -> number                | a `:function` value, once its inputs bind |
+
+"outputs" is a tuple with one value per declared output (a stream with one output may
+return the bare value). A generator may yield a list of output tuples (several draws at
+once) or None/[] (nothing this time: that child fails, the next may not). A plain callable
+in a stream map is wrapped by `as_kind`: a test when the stream has no outputs, a
+generator when it is a generator function, else a function.
+"""
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any, Callable
+
+
+@dataclass(frozen=True)
+class Generator:
+    fn: Callable[..., Any]
+    fluents: bool = False       # receives `fluents=[...]` (set from the stream's :fluents)
+
+
+@dataclass(frozen=True)
+class Sampler:
+    fn: Callable[..., Any]
+    dim: int = 1
+    fluents: bool = False
+
+    def __post_init__(self) -> None:
+        if self.dim < 1:
+            raise ValueError("Sampler.dim must be >= 1 (the seed is a point of [0, 1]^dim)")
+
+
+@dataclass(frozen=True)
+class ListFn:
+    fn: Callable[..., Any]
+    fluents: bool = False
+
+
+@dataclass(frozen=True)
+class Function:
+    fn: Callable[..., Any]
+    fluents: bool = False
+
+
+@dataclass(frozen=True)
+class Test:
+    fn: Callable[..., Any]
+    fluents: bool = False
+
+
+@dataclass(frozen=True)
+class Cost:
+    fn: Callable[..., Any]
+
+
+Kind = Generator | Sampler | ListFn | Function | Test
+KINDS = (Generator, Sampler, ListFn, Function, Test)
+
+
+def as_kind(value: Any, has_outputs: bool) -> Kind:
+    """The kind of a stream map entry (a wrapped kind, or a plain callable to classify)."""
+    if isinstance(value, KINDS):
+        return value
+    if isinstance(value, Cost):
+        raise TypeError("a Cost belongs to a (:function ...), not a (:stream ...)")
+    if not callable(value):
+        raise TypeError(f"expected a callable or a stream kind, got {type(value).__name__}")
+    if not has_outputs:
+        return Test(value)
+    if inspect.isgeneratorfunction(value):
+        return Generator(value)
+    return Function(value)
+
+
+def as_outputs(value: Any, n: int) -> tuple | None:
+    """One draw as an output tuple of length n, or None when it is not one."""
+    if value is None:
+        return None
+    if isinstance(value, tuple) and len(value) == n:
+        return value
+    if isinstance(value, list) and len(value) == n and n != 1:
+        return tuple(value)
+    if n == 1:
+        return (value,)
+    return None

@@ -1,0 +1,163 @@
+"""`solve(problem)`: skeletons from K*, bound by the extended tree search through the stream map."""
+from __future__ import annotations
+
+import random
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from treetamp.engine.kinds import Test
+from treetamp.engine.problem import Problem
+from treetamp.engine.runner import StreamMapRunner
+from treetamp.lang.ast import Atom
+from treetamp.lang.semantics import FactIndex, fact, match
+from treetamp.search.config import SearchConfig
+from treetamp.skeleton.types import StreamStep, is_placeholder
+
+
+@dataclass(frozen=True)
+class PlanAction:
+    """One action of a plan, its arguments as the Python values they stand for."""
+
+    name: str
+    args: tuple
+
+    def __iter__(self):             # `name, args = action`, as PDDLStream's Action unpacks
+        return iter((self.name, self.args))
+
+    def __getitem__(self, i):
+        return (self.name, self.args)[i]
+
+
+@dataclass
+class Solution:
+    solved: bool
+    plan: list[PlanAction] | None
+    cost: float
+    stats: dict[str, Any]
+    failures: dict[str, dict[str, int]]        # stream -> reason -> count
+    facts: list[tuple] = field(default_factory=list)   # certified facts the plan relies on
+    stop_reason: str = ""
+    tree: Any = field(default=None, repr=False)
+    result: Any = field(default=None, repr=False)
+
+    def __bool__(self) -> bool:
+        return self.solved
+
+
+def decide_real_tests(problem: Problem, runner: StreamMapRunner):
+    """Tests whose inputs are all real objects, evaluated before planning (PDDLStream's eager
+    tests): a true one's facts join the init, a false one is never assumed optimistically.
+    Without this `(Contain A p0 red)` of a box still outside the region would be assumed, and
+    with it the goal, in the initial state."""
+    facts = FactIndex(fact(a) for a in problem.pddl.init)
+    decided, extra = [], []
+    for s in problem.streams.streams:
+        if s.outputs or not isinstance(problem.stream_map.get(s.name), Test):
+            continue
+        for args in sorted({tuple(m[v] for v in s.inputs) for m in match(s.domain, facts)}):
+            decided.append((s.name, args))
+            step = StreamStep(s.name, args, ())
+            out = runner.run(step, {}, None, runner.root_state(), None)
+            if out.ok:
+                subst = dict(zip(s.inputs, args))
+                extra += [Atom(a.predicate, tuple(subst.get(x, x) for x in a.args)) for a in s.certified]
+    return decided, tuple(extra)
+
+
+def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_limit: float = 60.0,
+          k: int = 10, config: SearchConfig | None = None, max_levels: int = 8,
+          max_k: int = 160) -> Solution:
+    """Plan `problem`: the first plan the search binds completely, or None with the reasons.
+
+    `seed` seeds this solve's tree and, for streams that draw from `random` / `numpy.random`
+    themselves, those global generators too (their states are put back afterwards); None
+    leaves the globals alone.
+    """
+    from dataclasses import replace
+
+    from treetamp.search.export import tree_to_dict
+    from treetamp.search.mcts import search
+    from treetamp.search.policies import RandomPolicy
+    from treetamp.skeleton.generate import generate_skeletons
+
+    t0 = time.perf_counter()
+    saved = (random.getstate(), np.random.get_state()) if seed is not None else None
+    if seed is not None:
+        random.seed(seed)
+        np.random.seed(seed % 2**32)
+    try:
+        runner = StreamMapRunner(problem)
+        decided, extra = decide_real_tests(problem, runner)
+        pddl = replace(problem.pddl, init=problem.pddl.init + extra)
+        t_eager = time.perf_counter()
+        reports = []
+
+        def skeletons():
+            """k skeletons, then (when the search has opened them all) 2k, 4k, ... up to
+            max_k: only what the search asks for is planned."""
+            seen, ask = set(), k
+            while True:
+                rep = generate_skeletons(problem.domain, problem.streams, pddl, k=ask,
+                                         max_levels=max_levels, timeout_s=max(1.0, time_limit),
+                                         decided=decided)
+                reports.append(rep)
+                for sk in rep.skeletons:
+                    key = tuple(map(str, sk.operators))
+                    if key not in seen:
+                        seen.add(key)
+                        yield sk
+                if rep.exhausted or len(rep.skeletons) < ask or ask >= max_k:
+                    return
+                ask = min(ask * 2, max_k)
+
+        source = skeletons()
+        first = next(source, None)
+        t_skel = time.perf_counter()
+        if policy == "random" or policy is None:
+            policy = RandomPolicy()
+        elif isinstance(policy, str):
+            raise ValueError(f"unknown policy {policy!r}: pass 'random' or a Policy object")
+        rng = np.random.default_rng(seed)
+        import itertools
+
+        result = search(itertools.chain([first] if first is not None else [], source), runner,
+                        policy, rng, config or SearchConfig(),
+                        time_limit=max(0.0, time_limit - (t_skel - t0)))
+        t_end = time.perf_counter()
+        source.close()
+    finally:
+        if saved is not None:
+            random.setstate(saved[0])
+            np.random.set_state(saved[1])
+    failures: dict[str, dict[str, int]] = {}
+    for (stream, reason), n in sorted(result.failures.items()):
+        failures.setdefault(stream, {})[reason] = n
+    stats = {"time_s": round(t_end - t0, 4), "skeleton_s": round(t_skel - t_eager, 4),
+             "search_s": round(t_end - t_skel, 4), "eager_tests": len(decided),
+             "skeletons": len(reports[-1].skeletons), "planner_calls": sum(r.planner_calls for r in reports),
+             "skeletons_opened": result.skeletons_opened,
+             "iterations": result.iterations, "nodes": result.nodes,
+             "stream_calls": sum(runner.calls.values()), "calls": dict(sorted(runner.calls.items()))}
+    if not result.solved:
+        return Solution(False, None, float("inf"), stats, failures, stop_reason=result.stop_reason,
+                        tree=lambda: tree_to_dict(result), result=result)
+    b = result.bindings
+    table = problem.table
+
+    def value(name: str):
+        return b[name] if is_placeholder(name) else table.value(name)
+
+    plan, cost = [], 0.0
+    for step, _args in result.plan:
+        plan.append(PlanAction(step.action, tuple(value(a) for a in step.args)))
+        cost += runner.action_cost(step, b)
+    facts = []
+    for op in result.skeleton.operators:
+        if isinstance(op, StreamStep) and not op.negated:
+            facts += [(f[0],) + tuple(value(a) for a in f[1:]) for f in op.certified]
+    return Solution(True, plan, cost, stats, failures, facts, result.stop_reason,
+                    tree=lambda: tree_to_dict(result), result=result)
+
