@@ -168,3 +168,16 @@ def test_functions_without_number_type_fluents_and_empty_outputs():
     assert s.stream("t").outputs == () and s.stream("t").is_test
     assert s.stream("m").fluents == ("atpose",) and not s.stream("m").is_test
     assert s.warnings == ()
+
+
+def test_check_prints_stream_file_warnings(tmp_path, capsys):
+    from treetamp.cli import main
+
+    d = tmp_path / "d.pddl"
+    d.write_text("(define (domain d) (:predicates (p ?x)) (:action a :parameters (?x) "
+                 ":precondition (p ?x) :effect (not (p ?x))))")
+    s = tmp_path / "s.pddl"
+    s.write_text("(define (stream s) (:function (MoveCost)))")
+    assert main(["check", str(d), str(s)]) == 0
+    err = capsys.readouterr().err
+    assert "s.pddl:1:20: warning" in err and "movecost" in err

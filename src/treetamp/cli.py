@@ -42,6 +42,9 @@ def cmd_check(args) -> int:
             for w in domain.warnings:
                 print(w, file=sys.stderr)
     streams = {f: parse_streams(t, f, domain) for f, t in texts.items() if kinds[f] == "stream"}
+    for sf in streams.values():
+        for w in sf.warnings:
+            print(w, file=sys.stderr)
     for f, text in texts.items():
         kind = kinds[f]
         if kind == "problem":
