@@ -44,6 +44,8 @@ class StreamMapRunner:
         init = [fact(a) for a in problem.pddl.init]
         self._root = frozenset(f for f in init if f[0] in self.fluent_predicates)
         self._static = FactIndex(f for f in init if f[0] not in self.fluent_predicates)
+        # Objects some action could change a fact of: the only ones a failure can blame.
+        self.movable = frozenset(a for f in self._root for a in f[1:])
         self._actions = {a.name: a for a in dom.actions}
         self._plain = {a.name: all(isinstance(e, (Literal, Increase)) for e in a.effects)
                        for a in dom.actions}

@@ -11,6 +11,7 @@ import numpy as np
 from treetamp.engine.kinds import Test
 from treetamp.engine.problem import Problem
 from treetamp.engine.runner import StreamMapRunner
+from treetamp.engine.skeletons import SkeletonSource
 from treetamp.lang.ast import Atom
 from treetamp.lang.semantics import FactIndex, fact, match
 from treetamp.search.config import SearchConfig
@@ -93,41 +94,18 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
         decided, extra = decide_real_tests(problem, runner)
         pddl = replace(problem.pddl, init=problem.pddl.init + extra)
         t_eager = time.perf_counter()
-        reports = []
-
-        def skeletons():
-            """k skeletons, then (when the search has opened them all) 2k, 4k, ... up to
-            max_k: only what the search asks for is planned."""
-            seen, ask = set(), k
-            while True:
-                rep = generate_skeletons(problem.domain, problem.streams, pddl, k=ask,
-                                         max_levels=max_levels, timeout_s=max(1.0, time_limit),
-                                         decided=decided)
-                reports.append(rep)
-                for sk in rep.skeletons:
-                    key = tuple(map(str, sk.operators))
-                    if key not in seen:
-                        seen.add(key)
-                        yield sk
-                if rep.exhausted or len(rep.skeletons) < ask or ask >= max_k:
-                    return
-                ask = min(ask * 2, max_k)
-
-        source = skeletons()
-        first = next(source, None)
+        source = SkeletonSource(problem, pddl, decided, runner.root_state(), k, max_k, max_levels,
+                                max(1.0, time_limit))
+        source.plan_round()
         t_skel = time.perf_counter()
         if policy == "random" or policy is None:
             policy = RandomPolicy()
         elif isinstance(policy, str):
             raise ValueError(f"unknown policy {policy!r}: pass 'random' or a Policy object")
         rng = np.random.default_rng(seed)
-        import itertools
-
-        result = search(itertools.chain([first] if first is not None else [], source), runner,
-                        policy, rng, config or SearchConfig(),
+        result = search(source, runner, policy, rng, config or SearchConfig(),
                         time_limit=max(0.0, time_limit - (t_skel - t0)))
         t_end = time.perf_counter()
-        source.close()
     finally:
         if saved is not None:
             random.setstate(saved[0])
@@ -137,7 +115,7 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
         failures.setdefault(stream, {})[reason] = n
     stats = {"time_s": round(t_end - t0, 4), "skeleton_s": round(t_skel - t_eager, 4),
              "search_s": round(t_end - t_skel, 4), "eager_tests": len(decided),
-             "skeletons": len(reports[-1].skeletons), "planner_calls": sum(r.planner_calls for r in reports),
+             "skeletons": len(source._seen), "planner_calls": source.planner_calls,
              "skeletons_opened": result.skeletons_opened,
              "iterations": result.iterations, "nodes": result.nodes,
              "stream_calls": sum(runner.calls.values()), "calls": dict(sorted(runner.calls.items()))}

@@ -196,7 +196,9 @@ def successor(domain: Domain, name: str, args: Sequence[str], facts: FactIndex,
     """The state after a ground action (deletes before adds, conditions read the old state)."""
     action = domain.action(name)
     subst = dict(zip((p.name for p in action.params), args))
-    derived = derive(domain.axioms, facts, objects)
+    # Derived facts matter only to conditional effects' conditions.
+    conditional = any(isinstance(e, (When, ForallEffect)) for e in action.effects)
+    derived = derive(domain.axioms, facts, objects) if conditional else facts
     adds: list[Fact] = []
     dels: list[Fact] = []
     _collect(action.effects, subst, derived, objects, adds, dels)

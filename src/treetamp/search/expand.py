@@ -150,8 +150,11 @@ class Expander:
 
     def _blame(self, step: Step, node: Node) -> None:
         acted = node.branch.acted_on
+        # A runner may say which objects actions can change at all (those in fluent facts):
+        # a region or a table is never to blame, nothing would move it.
+        movable = getattr(self.runner, "movable", None)
         for name in step_inputs(step):
-            if not is_placeholder(name) and name not in acted:
+            if not is_placeholder(name) and name not in acted and (movable is None or name in movable):
                 if name not in self.blame:
                     self.new_blame = True
                 self.blame[name] += 1

@@ -110,11 +110,26 @@ class _Skeletons:
     """
 
     def __init__(self, skeletons: Iterable[Skeleton]) -> None:
-        self._it: Iterator[Skeleton] = iter(skeletons)
+        self._it = iter(skeletons)
         self._pending: list[Skeleton] = []
         self.more = True
+        # A source may plan skeletons for the blame itself (engine.skeletons.SkeletonSource):
+        # `targeted(blame)` returns new ones, which go first.
+        self._targeted = getattr(skeletons, "targeted", None)
 
-    def _fill(self, upto: int) -> None:
+    def notice(self, blame: Counter) -> None:
+        if self._targeted is not None:
+            extra = list(self._targeted(blame))
+            if extra:
+                self._pending[:0] = extra
+                self.more = True
+
+    def _fill(self, upto: int, plan_more: bool = True) -> None:
+        """Pull skeletons until `upto` are pending. A look-ahead (plan_more=False) takes only
+        what a lazy source has planned already (its `ready()`), never makes it plan more."""
+        ready = getattr(self._it, "ready", None)
+        if not plan_more and ready is not None:
+            upto = min(upto, len(self._pending) + ready())
         while len(self._pending) < upto:
             sk = next(self._it, None)
             if sk is None:
@@ -124,7 +139,9 @@ class _Skeletons:
     def next(self, blame: Counter | None = None, lookahead: int = 0) -> Skeleton | None:
         if not self.more:
             return None
-        self._fill(max(1, lookahead) if blame else 1)
+        self._fill(1)
+        if blame:
+            self._fill(lookahead, plan_more=False)
         if not self._pending:
             self.more = False
             return None
@@ -137,7 +154,7 @@ class _Skeletons:
         return self._pending.pop(pick)
 
     def has_blamed(self, blame: Counter, lookahead: int) -> bool:
-        self._fill(lookahead)
+        self._fill(lookahead, plan_more=False)
         return any(_score(sk, blame)[0] > 0 for sk in self._pending)
 
 
@@ -183,6 +200,8 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
             break
         branch: Node | None = None
         guided = config.failure_guided and bool(ex.blame)
+        if guided and ex.new_blame:
+            source.notice(ex.blame)
         if source.more and (_wants_new_branch(root, root.visits + 1, config.skeleton_widening)
                             or (guided and ex.new_blame and source.has_blamed(ex.blame, LOOKAHEAD))):
             ex.new_blame = False

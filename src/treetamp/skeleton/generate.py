@@ -49,12 +49,14 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     prob_text = problem_to_pddl(oproblem, guarded, names)
     report = SkeletonReport([], instances=len(opt.instances), levels=opt.levels)
     ask = max(k, 1)
-    heuristic = "blind()" if needs_blind(domain) else DEFAULT_HEURISTIC
+    heuristic = "blind()" if needs_blind(guarded) else DEFAULT_HEURISTIC
     while True:
         result = top_k(dom_text, prob_text, ask, heuristic=heuristic,
                        timeout_s=max(1.0, timeout_s - (time.perf_counter() - start)))
         report.planner_calls += 1
+        replay_cache = builder.replay_cache if report.planner_calls > 1 else {}
         builder = SkeletonBuilder(domain, streams, problem, opt)
+        builder.replay_cache = replay_cache
         found: list[Skeleton] = []
         rejected: Counter = Counter()
         last_new = -1
@@ -101,7 +103,8 @@ def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
     objects = tuple(o for o in problem.objects if o.name not in goal_objects)
     guard: Formula = Not(problem.goal)
     axioms, predicates = domain.axioms, domain.predicates
-    if not _literal(problem.goal) and (domain.axioms or not needs_split_free(domain)):
+    negative = any(isinstance(f, Not) for f in subformulas(problem.goal))
+    if not _literal(problem.goal) and (domain.axioms or negative):
         # (not GOAL) of a conjunction is a disjunction, which Fast Downward splits into one
         # operator per disjunct: K* then returns every plan once per combination of copies
         # (2^5 of the same 5-action plan). A derived goal atom keeps one operator per action;
@@ -110,6 +113,9 @@ def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
         axioms = axioms + (Axiom(head, (), problem.goal),)
         predicates = {**predicates, GOAL_PREDICATE: ()}
         guard = Not(head)
+        # Fast Downward's translator refuses negative goals next to axioms; the derived atom
+        # is the goal it plans for (the builder checks plans against the real goal).
+        problem = replace(problem, goal=head)
     actions = tuple(replace(a, precondition=And((a.precondition, guard))) for a in domain.actions)
     return (replace(domain, constants=constants, actions=actions, axioms=axioms, predicates=predicates),
             replace(problem, objects=objects))
@@ -123,10 +129,6 @@ def _literal(f: Formula) -> bool:
         isinstance(f, And) and len(f.parts) == 1 and _literal(f.parts[0]))
 
 
-def needs_split_free(domain: Domain) -> bool:
-    """Domains without axioms keep LM-cut: there the disjunctive guard is kept (a goal of one
-    literal never splits; the pick domain's goals are single atoms)."""
-    return True
 
 
 

@@ -159,6 +159,7 @@ class SkeletonBuilder:
             self.axioms.setdefault(ax.head.predicate, []).append(ax)
         self.stream_predicates = {p.head.predicate for p in streams.predicates}
         self.seen: set[tuple[str, ...]] = set()
+        self.replay_cache: dict[tuple, object] = {}
 
     def build(self, actions: list[tuple[str, ...]], cost: float, index: int) -> Skeleton | Rejected:
         steps = [ActionStep(a[0], tuple(a[1:])) for a in actions]
@@ -195,11 +196,18 @@ class SkeletonBuilder:
 
         Most of what K* returns past the first plans are loops, so they are rejected here.
         """
-        state = FactIndex(self.opt.facts.all())
-        visited = {basic_facts(state, self.domain)}
+        # K*'s plans share long prefixes: the states after a prefix are computed once
+        # (self.replay_cache outlives one planner call of the doubling loop).
+        cache = self.replay_cache
+        root = cache.get(())
+        if root is None:
+            state0 = FactIndex(self.opt.facts.all())
+            root = cache[()] = (state0, basic_facts(state0, self.domain))
+        state, key = root
+        visited = {key}
         closed_states: list[FactIndex] = []
-        for step in steps:
-            closed = derive(self.domain.axioms, state, self.objects)
+        for i, step in enumerate(steps):
+            closed = self._closed(tuple(steps[:i]), state)
             if holds(self.problem.goal, closed, self.objects, {}):
                 return Rejected("early-goal")
             act = self.domain.action(step.action)
@@ -207,13 +215,24 @@ class SkeletonBuilder:
                          dict(zip((p.name for p in act.params), step.args))):
                 return Rejected("inapplicable")
             closed_states.append(closed)
-            state = successor(self.domain, step.action, step.args, state, self.objects)
-            key = basic_facts(state, self.domain)
+            prefix = tuple(steps[:i + 1])
+            got = cache.get(prefix)
+            if got is None:
+                nxt = successor(self.domain, step.action, step.args, state, self.objects)
+                got = cache[prefix] = (nxt, basic_facts(nxt, self.domain))
+            state, key = got
             if key in visited:
                 return Rejected("loop")
             visited.add(key)
-        closed_states.append(derive(self.domain.axioms, state, self.objects))
+        closed_states.append(self._closed(tuple(steps), state))
         return closed_states
+
+    def _closed(self, prefix: tuple, state: FactIndex) -> FactIndex:
+        key = ("closed",) + prefix
+        got = self.replay_cache.get(key)
+        if got is None:
+            got = self.replay_cache[key] = derive(self.domain.axioms, state, self.objects)
+        return got
 
     def _place(self, f: Fact, out: list[Step], placed: set[Instance]) -> None:
         """Put the instance certifying `f`, after everything it depends on, at the end of `out`."""

@@ -1,0 +1,94 @@
+"""The engine's skeleton source: K*'s answers planned lazily, and targeted ones for blame.
+
+Rounds: k skeletons first; when the search has opened them all, 2k, 4k, ... up to max_k
+(each round re-asks K*, whose cache makes the repeat cheap, and yields only new ones).
+
+Targeted skeletons: when failures blame real objects that a branch never acts on (the
+search's failure-guided rule, mcts._Skeletons), every initial fluent fact made only of
+blamed objects, e.g. `(AtPose b p-b)` of the block standing where `a` must go, gets its own
+question to K*: the same problem with the goal `GOAL and (not FACT)`. Every plan of that
+goal is a plan of the original, and its cheapest ones are exactly "move b away first":
+K* would list them only after many equal-cost detours of the original goal. They go to the
+front of the queue; nothing is dropped from it.
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import replace
+from typing import Iterator
+
+from treetamp.lang.ast import And, Atom, Not
+from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
+from treetamp.skeleton.types import Skeleton
+
+TARGETED_K = 10
+
+
+class SkeletonSource:
+    def __init__(self, problem, pddl, decided, fluents: frozenset, k: int, max_k: int,
+                 max_levels: int, timeout_s: float) -> None:
+        self.problem, self.pddl, self.decided = problem, pddl, decided
+        self.fluents = fluents            # the initial fluent facts
+        self.k, self.max_k, self.max_levels, self.timeout_s = k, max_k, max_levels, timeout_s
+        self.reports: list[SkeletonReport] = []
+        self._seen: set[tuple[str, ...]] = set()
+        self._asked: set[tuple[str, ...]] = set()
+        self._buffer: list[Skeleton] = []
+        self._next_k = k
+        self._done = False
+
+    def _ask(self, pddl, k: int) -> SkeletonReport:
+        rep = generate_skeletons(self.problem.domain, self.problem.streams, pddl, k=k,
+                                 max_levels=self.max_levels, timeout_s=self.timeout_s,
+                                 decided=self.decided)
+        self.reports.append(rep)
+        return rep
+
+    def _new(self, skeletons) -> list[Skeleton]:
+        out = []
+        for sk in skeletons:
+            key = tuple(map(str, sk.operators))
+            if key not in self._seen:
+                self._seen.add(key)
+                out.append(sk)
+        return out
+
+    def plan_round(self) -> bool:
+        """Plan the next round (k, 2k, ... max_k); False when the space is done."""
+        if self._done:
+            return False
+        rep = self._ask(self.pddl, self._next_k)
+        self._buffer += self._new(rep.skeletons)
+        if rep.exhausted or len(rep.skeletons) < self._next_k or self._next_k >= self.max_k:
+            self._done = True
+        self._next_k = min(self._next_k * 2, self.max_k)
+        return True
+
+    def __iter__(self) -> "SkeletonSource":
+        return self
+
+    def __next__(self) -> Skeleton:
+        while not self._buffer:
+            if not self.plan_round():
+                raise StopIteration
+        return self._buffer.pop(0)
+
+    def ready(self) -> int:
+        """Skeletons planned and not handed out yet."""
+        return len(self._buffer)
+
+    def targeted(self, blame: Counter) -> list[Skeleton]:
+        """Skeletons that undo the initial fluent facts the blamed objects make up."""
+        out: list[Skeleton] = []
+        for f in sorted(self.fluents):
+            if len(f) < 2 or f in self._asked or not all(a in blame for a in f[1:]):
+                continue
+            self._asked.add(f)
+            goal = And((self.pddl.goal, Not(Atom(f[0], tuple(f[1:])))))
+            rep = self._ask(replace(self.pddl, goal=goal), TARGETED_K)
+            out += self._new(rep.skeletons)
+        return out
+
+    @property
+    def planner_calls(self) -> int:
+        return sum(r.planner_calls for r in self.reports)
