@@ -185,7 +185,7 @@ def _merge(texts: list[str]) -> str | None:
 
 def solve(problem: PDDLProblem, algorithm: str = "adaptive", constraints=None, stream_info=None,
           max_time: float = 60.0, max_iterations=None, success_cost=INF, verbose: bool = False,
-          seed: int | None = None, k: int = 10, policy: Any = "random", **kwargs) -> Solution:
+          seed: int | None = None, k: int = 5, policy: Any = "random", **kwargs) -> Solution:
     """PDDLStream's `solve`: `(plan, cost, certificate)`; `(None, inf, certificate)` when no
     plan was found. `seed=None` (PDDLStream's behaviour) leaves `random` and `numpy.random`
     as they are; an int makes the solve reproducible."""

@@ -22,6 +22,9 @@ from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
 from treetamp.skeleton.types import Skeleton
 
 TARGETED_K = 10
+# Failures an object must be named in before a targeted question is asked for it: one
+# unlucky sample (a block set down next to another) is not yet a blocker.
+TARGET_MIN_BLAME = 1
 
 
 class SkeletonSource:
@@ -33,6 +36,7 @@ class SkeletonSource:
         self.reports: list[SkeletonReport] = []
         self._seen: set[tuple[str, ...]] = set()
         self._asked: set[tuple[str, ...]] = set()
+        self._actions: set[tuple[str, ...]] = set()
         self._buffer: list[Skeleton] = []
         self._next_k = k
         self._done = False
@@ -45,13 +49,18 @@ class SkeletonSource:
         return rep
 
     def _new(self, skeletons) -> list[Skeleton]:
-        out = []
+        """The skeletons not handed out before; those whose actions repeat an earlier one's
+        (the same moves, another stream certifying a fact) go after the rest of the batch."""
+        fresh, repeats = [], []
         for sk in skeletons:
             key = tuple(map(str, sk.operators))
-            if key not in self._seen:
-                self._seen.add(key)
-                out.append(sk)
-        return out
+            if key in self._seen:
+                continue
+            self._seen.add(key)
+            acts = tuple(map(str, sk.actions))
+            (repeats if acts in self._actions else fresh).append(sk)
+            self._actions.add(acts)
+        return fresh + repeats
 
     def plan_round(self) -> bool:
         """Plan the next round (k, 2k, ... max_k); False when the space is done."""
@@ -59,7 +68,9 @@ class SkeletonSource:
             return False
         rep = self._ask(self.pddl, self._next_k)
         self._buffer += self._new(rep.skeletons)
-        if rep.exhausted or len(rep.skeletons) < self._next_k or self._next_k >= self.max_k:
+        # Only K*'s own "no more plans" ends the rounds: generate's stall rule (no new skeleton
+        # in the second half of an answer) is a guess that small k's get wrong.
+        if rep.planner_exhausted or self._next_k >= self.max_k:
             self._done = True
         self._next_k = min(self._next_k * 2, self.max_k)
         return True
@@ -81,7 +92,7 @@ class SkeletonSource:
         """Skeletons that undo the initial fluent facts the blamed objects make up."""
         out: list[Skeleton] = []
         for f in sorted(self.fluents):
-            if len(f) < 2 or f in self._asked or not all(a in blame for a in f[1:]):
+            if len(f) < 2 or f in self._asked or not all(blame[a] >= TARGET_MIN_BLAME for a in f[1:]):
                 continue
             self._asked.add(f)
             goal = And((self.pddl.goal, Not(Atom(f[0], tuple(f[1:])))))

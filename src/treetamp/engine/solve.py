@@ -69,7 +69,7 @@ def decide_real_tests(problem: Problem, runner: StreamMapRunner):
 
 
 def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_limit: float = 60.0,
-          k: int = 10, config: SearchConfig | None = None, max_levels: int = 8,
+          k: int = 5, config: SearchConfig | None = None, max_levels: int = 8,
           max_k: int = 160) -> Solution:
     """Plan `problem`: the first plan the search binds completely, or None with the reasons.
 

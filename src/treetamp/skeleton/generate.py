@@ -24,6 +24,7 @@ class SkeletonReport:
     plans_seen: int = 0
     rejected: Counter = field(default_factory=Counter)
     exhausted: bool = False
+    planner_exhausted: bool = False      # K* itself returned fewer plans than asked
     instances: int = 0
     levels: int = 0
     time_s: float = 0.0
@@ -77,6 +78,7 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
         report.skeletons, report.rejected = found, rejected
         report.plans_seen = len(result.plans)
         report.exhausted = result.exhausted or stalled
+        report.planner_exhausted = result.exhausted
         if len(found) >= k or report.exhausted or ask >= max_ask:
             break
         ask = min(ask * 2, max_ask)
