@@ -1,8 +1,8 @@
 """Wires a scene, the pick stream map and a policy into the search: `solve(scene) -> SolveResult`.
 
 The only module that knows both the symbolic side (lang, skeleton, search) and the
-physical side (world, streams). A new robot or task is a new runner here, not a change
-to the search.
+physical side (world, streams). The streams reach the search through the engine's
+StreamMapRunner, as any problem's do; streams/pick_map.py is the stream map.
 """
 from __future__ import annotations
 
@@ -10,20 +10,16 @@ import functools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from treetamp.lang.pddl import load_domain, parse_problem
 from treetamp.lang.streams import load_streams
 from treetamp.search.config import SearchConfig
-from treetamp.search.interfaces import Decision, Failure, Outcome
-from treetamp.skeleton.types import ActionStep, Step, StreamStep
 
 DATA = Path(__file__).parent / "data"
 POLICIES = ("random", "learned")
-# Streams whose output is a function of their inputs: retrying them can only repeat a failure.
-DETERMINISTIC = {"sample-grasp-direction", "sample-grasp"}
 
 
 @functools.lru_cache(maxsize=1)
@@ -46,83 +42,6 @@ def scene_problem_text(spec, placing: bool) -> str:
             facts += [f"(Placeable {b.name} {t.name})" for t in spec.tables]
     return (f"(define (problem {spec.name})\n  (:domain pick)\n  (:objects {' '.join(objects)})\n"
             f"  (:init {' '.join(facts)})\n  (:goal {spec.goal})\n  (:metric minimize (total-cost)))\n")
-
-
-class PickRunner:
-    """The StepRunner of the pick domain: each operator mapped onto a stream or a world update."""
-
-    def __init__(self, world, streams, constants: Mapping[str, Any]):
-        self.world, self.streams, self.constants = world, streams, dict(constants)
-        from treetamp.streams.pick import DIRECTIONS
-
-        self._directions = Decision("discrete", tuple(DIRECTIONS))
-        self._base = Decision("continuous", dim=3)
-        self._root = world.save()
-
-    def root_state(self) -> Any:
-        return self._root
-
-    def decision(self, step: Step) -> Decision | None:
-        if isinstance(step, StreamStep):
-            if step.stream == "sample-grasp-direction":
-                return self._directions
-            if step.stream == "sample-base-position":
-                return self._base
-        return None
-
-    def run(self, step: Step, bindings: Mapping[str, Any], choice: Any, state: Any,
-            rng: np.random.Generator) -> Outcome:
-        from treetamp.streams.pick import StreamFailure
-
-        names = step.inputs if isinstance(step, StreamStep) else step.args
-        args = [bindings[n] if n in bindings else self.constants.get(n, n) for n in names]
-        self.world.restore(state)
-        try:
-            value, cost = self._dispatch(step, args, choice, rng)
-        except Exception as exc:       # noqa: BLE001 - one broken call is that step's failure
-            value, cost = StreamFailure(step.name, "error", f"{type(exc).__name__}: {exc}"), 0.0
-        if isinstance(value, StreamFailure):
-            return Outcome(False, failure=Failure(step.name, value.reason, tuple(names), value.detail),
-                           deterministic=step.name in DETERMINISTIC)
-        outputs = dict(zip(step.outputs, (value,))) if isinstance(step, StreamStep) and step.outputs else {}
-        return Outcome(True, outputs, self.world.save(), cost,
-                       deterministic=step.name in DETERMINISTIC)
-
-    def _dispatch(self, step: Step, args: list, choice: Any, rng: np.random.Generator):
-        s, w = self.streams, self.world
-        if isinstance(step, ActionStep):
-            if step.action == "move-free-base":
-                w.apply_base(args[1])
-            elif step.action == "pick":
-                obj, _, grasp, _, arm, _ = args
-                w.apply_arm(arm)
-                w.attach(obj, grasp)
-            elif step.action == "place":
-                obj, _, _, _, arm, _ = args
-                w.apply_arm(arm)
-                w.detach(obj)
-            else:
-                raise ValueError(f"no world update for action {step.action!r}")
-            return None, 0.0
-        name = step.stream
-        if name == "sample-grasp-direction":
-            return s.grasp_direction(args[0], choice), 0.0
-        if name == "sample-grasp":
-            return s.grasp(args[0], args[1]), 0.0
-        if name == "sample-base-position":
-            obj, _pose, _d, grasp = args
-            return s.base_position(obj, grasp, np.asarray(choice, dtype=float)), 0.0
-        if name == "plan-free-motion":
-            traj = s.plan_free_motion(args[0], args[1], rng)
-            return traj, getattr(traj, "length", 0.0)
-        if name == "inverse-kinematics":
-            obj, _pose, grasp, q = args
-            return s.inverse_kinematics(obj, grasp, q, rng), 0.0
-        if name == "move-free-arm":
-            _obj, _pose, _grasp, q, arm = args
-            traj = s.plan_arm_motion(q, arm, rng)
-            return traj, getattr(traj, "length", 0.0)
-        raise ValueError(f"no stream bound to {name!r}")
 
 
 @dataclass(frozen=True)
@@ -222,10 +141,13 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
     `check_world` (another World, reloaded for the replay) replaces the fresh one the
     validation would load; `views` is a session's memo of the learned policy's views (see
     LearnedPolicy)."""
+    from treetamp.engine.problem import problem_from_pddl
+    from treetamp.engine.runner import StreamMapRunner
     from treetamp.search.mcts import search
     from treetamp.search.export import tree_to_dict
     from treetamp.skeleton.generate import generate_skeletons
     from treetamp.streams.pick import PickStreams
+    from treetamp.streams.pick_map import pick_actions, pick_stream_map
 
     search_policy = None
     try:
@@ -237,8 +159,12 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
         problem = parse_problem(scene_problem_text(spec, placing), domain, f"{spec.name} (goal)", sfile)
         report = generate_skeletons(domain, sfile, problem, k=k)
         t_skel = time.perf_counter()
-        constants = {"q0": _base_conf(spec.robot_base)}
-        runner = PickRunner(world, streams, constants)
+        # The mobile manipulator is one client of the engine: its streams as a stream map,
+        # its actions as updates of the World (streams/pick_map.py).
+        engine_problem = problem_from_pddl(
+            domain, sfile, problem, pick_stream_map(streams), values={"q0": _base_conf(spec.robot_base)},
+            world=world, actions=pick_actions(world), motion_cost="streams")
+        runner = StreamMapRunner(engine_problem)
         rng = np.random.default_rng(seed)
         remaining = max(0.0, time_limit - (t_skel - t0))
         result = search(report.skeletons, runner, search_policy, rng, config or SearchConfig(),

@@ -6,9 +6,9 @@
 
 `treetamp.pddlstream` offers the same engine under PDDLStream's own names.
 """
-from treetamp.engine.kinds import Cost, Function, Generator, ListFn, Sampler, Test
-from treetamp.engine.problem import Problem, make_problem
+from treetamp.engine.kinds import Cost, Failed, Function, Generator, ListFn, Sampler, Test
+from treetamp.engine.problem import Problem, make_problem, problem_from_pddl
 from treetamp.engine.solve import PlanAction, Solution, solve
 
-__all__ = ["Cost", "Function", "Generator", "ListFn", "Sampler", "Test", "Problem", "make_problem",
+__all__ = ["Cost", "Failed", "problem_from_pddl", "Function", "Generator", "ListFn", "Sampler", "Test", "Problem", "make_problem",
            "PlanAction", "Solution", "solve"]

@@ -22,10 +22,24 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 
+# Options every kind takes:
+#   fluents  receives `fluents=[...]` (set from the stream's :fluents)
+#   rng      receives `rng=` (a numpy Generator drawn from the solve's seed)
+#   memo     one call per inputs (PDDLStream's rule); False for callables that read a world
+#            the inputs do not describe (a simulator whose state the actions change)
+#   cost     outputs -> motion cost added to the node (eq. 2's motionCost), e.g. a path length
+#   deterministic  the same inputs and world give the same answer, so a transition made of
+#            such steps is never retried; None: the same as memo
+
+
 @dataclass(frozen=True)
 class Generator:
     fn: Callable[..., Any]
-    fluents: bool = False       # receives `fluents=[...]` (set from the stream's :fluents)
+    fluents: bool = False
+    rng: bool = False
+    memo: bool = True
+    cost: Callable[..., float] | None = None
+    deterministic: bool | None = None
 
 
 @dataclass(frozen=True)
@@ -33,6 +47,10 @@ class Sampler:
     fn: Callable[..., Any]
     dim: int = 1
     fluents: bool = False
+    rng: bool = False
+    memo: bool = False
+    cost: Callable[..., float] | None = None
+    deterministic: bool | None = None
 
     def __post_init__(self) -> None:
         if self.dim < 1:
@@ -41,25 +59,56 @@ class Sampler:
 
 @dataclass(frozen=True)
 class ListFn:
+    """A discrete decision over `fn(*inputs)`'s list. With `map`, the list holds choices and
+    `map(*inputs, choice)` computes the outputs (or a Failed): the discrete twin of Sampler.
+    Choices that are single hashable values (enums, strings, ints) are shown to the policy as
+    those values, others as their indices."""
+
     fn: Callable[..., Any]
     fluents: bool = False
+    rng: bool = False
+    memo: bool = True
+    cost: Callable[..., float] | None = None
+    deterministic: bool | None = None
+    map: Callable[..., Any] | None = None
 
 
 @dataclass(frozen=True)
 class Function:
     fn: Callable[..., Any]
     fluents: bool = False
+    rng: bool = False
+    memo: bool = True
+    cost: Callable[..., float] | None = None
+    deterministic: bool | None = None
 
 
 @dataclass(frozen=True)
 class Test:
     fn: Callable[..., Any]
     fluents: bool = False
+    rng: bool = False
+    memo: bool = True
+    cost: Callable[..., float] | None = None
+    deterministic: bool | None = None
 
 
 @dataclass(frozen=True)
 class Cost:
     fn: Callable[..., Any]
+
+
+@dataclass(frozen=True)
+class Failed:
+    """What a stream callable may return instead of None to say why it failed."""
+
+    reason: str
+    detail: str = ""
+
+
+def repeats(kind) -> bool:
+    """Whether a call of `kind` may be retried for another answer (see `deterministic`)."""
+    return not (kind.memo if kind.deterministic is None else kind.deterministic)
 
 
 Kind = Generator | Sampler | ListFn | Function | Test

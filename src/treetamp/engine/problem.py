@@ -44,19 +44,35 @@ class Problem:
     costs: dict[str, Any]                 # function name -> callable
     constant_values: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    world: Any = None                     # save() / restore(token): a simulator, or None
+    actions: dict[str, Any] = field(default_factory=dict)   # action -> world update
+    motion_cost: str = "actions"          # eq. 2's motion cost: "actions" costs or "streams"' cost=
 
 
-def make_problem(domain: str | Path, streams: str | Path | None, init: Iterable[tuple],
-                 goal: Any, stream_map: Mapping[str, Any], constants: Mapping[str, Any] | None = None
-                 ) -> Problem:
-    """Parse and check a problem; bad input raises InputError naming what is wrong."""
-    dtext, dfile = _text(domain, "domain")
-    dom = parse_domain(dtext, dfile)
-    if streams is None:
-        sfile_ast = StreamFile("none", ())
+def _parsed(domain, streams) -> tuple[Domain, StreamFile]:
+    if isinstance(domain, Domain):
+        dom = domain
     else:
-        stext, sfile = _text(streams, "stream")
-        sfile_ast = parse_streams(stext, sfile, dom)
+        dtext, dfile = _text(domain, "domain")
+        dom = parse_domain(dtext, dfile)
+    if isinstance(streams, StreamFile):
+        return dom, streams
+    if streams is None:
+        return dom, StreamFile("none", ())
+    stext, sfile = _text(streams, "stream")
+    return dom, parse_streams(stext, sfile, dom)
+
+
+def make_problem(domain: str | Path | Domain, streams: str | Path | StreamFile | None,
+                 init: Iterable[tuple], goal: Any, stream_map: Mapping[str, Any],
+                 constants: Mapping[str, Any] | None = None, world: Any = None,
+                 actions: Mapping[str, Any] | None = None, motion_cost: str = "actions") -> Problem:
+    """Parse and check a problem; bad input raises InputError naming what is wrong.
+
+    `domain` and `streams` are PDDL text, paths, or already parsed. `world` and `actions`
+    are for problems whose streams read a simulator: see engine/runner.py."""
+    dom, sfile_ast = _parsed(domain, streams)
+    dfile = dom.file
     table = ValueTable()
     declared = {c.name for c in dom.constants}
     for name, value in (constants or {}).items():
@@ -89,7 +105,25 @@ def make_problem(domain: str | Path, streams: str | Path | None, init: Iterable[
     kinds, costs = _bind_stream_map(dom, sfile_ast, stream_map)
     values = {t.name: v for t, v in numeric if not t.args}
     return Problem(dom, sfile_ast, pddl, table, kinds, costs, values,
-                   list(dom.warnings) + list(getattr(sfile_ast, "warnings", ())))
+                   list(dom.warnings) + list(getattr(sfile_ast, "warnings", ())),
+                   world, dict(actions or {}), motion_cost)
+
+
+def problem_from_pddl(domain: Domain, streams: StreamFile, pddl: PddlProblem,
+                      stream_map: Mapping[str, Any], values: Mapping[str, Any] | None = None,
+                      world: Any = None, actions: Mapping[str, Any] | None = None,
+                      motion_cost: str = "actions") -> Problem:
+    """A problem already written as PDDL: its objects stand for themselves (their names as
+    strings) unless `values` gives one (`{"q0": BaseConf(...)}`)."""
+    table = ValueTable()
+    for c in domain.constants:
+        table.bind(c.name, (values or {}).get(c.name, c.name))
+    for o in pddl.objects:
+        table.bind(o.name, (values or {}).get(o.name, o.name))
+    kinds, costs = _bind_stream_map(domain, streams, stream_map)
+    consts = {t.name: v for t, v in pddl.numeric_init if not t.args}
+    return Problem(domain, streams, pddl, table, kinds, costs, consts, [], world,
+                   dict(actions or {}), motion_cost)
 
 
 def formula(f: Any, table: ValueTable, scope: set[str], where: str):

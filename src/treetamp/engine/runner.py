@@ -4,13 +4,16 @@ The world state of a node is its set of fluent facts (predicates some action cha
 the skeleton's names; a stream with `:fluents` receives them with the node's values bound.
 Calls on the same inputs are made once (a function's result, a test's verdict, a list) or
 drawn once (a generator's i-th value), as PDDLStream does, so the tree may revisit inputs
-for free. Nothing here knows a simulator.
+for free. A problem may also bring a `world` (anything with save() and restore(token), e.g.
+a simulator) and `actions` (action name -> callable that applies it to the world): the
+state is then (facts, world token), restored before every step. Nothing here imports a
+simulator.
 """
 from __future__ import annotations
 
 from typing import Any, Mapping
 
-from treetamp.engine.kinds import Function, Generator, ListFn, Sampler, Test, as_outputs
+from treetamp.engine.kinds import Failed, Generator, ListFn, Sampler, Test, as_outputs, repeats
 from treetamp.engine.problem import Problem
 from treetamp.lang.ast import ForallEffect, FuncTerm, Increase, Literal, When
 from treetamp.lang.semantics import FactIndex, Objects, fact, successor
@@ -52,6 +55,11 @@ class StreamMapRunner:
         self._objects = None
         self._memo: dict[tuple, Any] = {}       # (stream, input names) -> result
         self.calls: dict[str, int] = {}          # stream -> calls of its callable
+        self.world = problem.world
+        self.world_actions = problem.actions or {}
+        self._action_motion = problem.motion_cost == "actions"
+        if self.world is not None:
+            self._root = (self._root, self.world.save())
 
     # -- the StepRunner contract ----------------------------------------------------------
     def root_state(self) -> frozenset:
@@ -68,58 +76,90 @@ class StreamMapRunner:
                 return _LIST
         return None
 
-    def choices(self, step: StreamStep, bindings: Mapping[str, Any], state: frozenset):
+    def choices(self, step: StreamStep, bindings: Mapping[str, Any], state):
         kind = self.p.stream_map[step.stream]
         values, key = self._inputs(step, bindings, state, kind)
-        got = self._memo.get(key)
+        got = self._memo.get(key) if kind.memo else None
         if got is None:
+            self._restore(state)
             try:
-                raw = self._call(step.stream, kind, values, state, bindings)
-                got = [] if raw is None else [as_outputs(o, len(step.outputs)) for o in raw]
+                raw = self._call(step.stream, kind, values, state, bindings, None)
+                raw = [] if raw is None else list(raw)
+                got = raw if kind.map is not None else [as_outputs(o, len(step.outputs)) for o in raw]
                 if any(o is None for o in got):
                     got = Failure(step.stream, "bad-output", self._describe(values),
                                   f"a list function returns a list of {len(step.outputs)}-tuples")
+                else:
+                    got = _Choices(got, kind.map is not None)
             except Exception as exc:  # noqa: BLE001 - a crash is this call's failure
                 got = Failure(step.stream, "error", self._describe(values), f"{type(exc).__name__}: {exc}")
             self._memo[key] = got
         if isinstance(got, Failure):
             return got
-        if not got:
+        if not got.items:
             return Failure(step.stream, "empty", self._describe(values), "the list function returned no choice")
-        return tuple(range(len(got)))
+        return got.shown
 
-    def run(self, step: Step, bindings: Mapping[str, Any], choice: Any, state: frozenset,
-            rng) -> Outcome:
+    def run(self, step: Step, bindings: Mapping[str, Any], choice: Any, state, rng) -> Outcome:
+        self._restore(state)
         if isinstance(step, ActionStep):
             return self._action(step, bindings, state)
         kind = self.p.stream_map[step.stream]
         values, key = self._inputs(step, bindings, state, kind)
         if isinstance(kind, Generator):
-            return self._draw(step, kind, values, key, int(choice), state, bindings)
+            return self._after(self._draw(step, kind, values, key, int(choice), state, bindings, rng),
+                               state, kind)
         if isinstance(kind, ListFn):
             got = self._memo[key]
-            return self._bound(step, got[int(choice)], values, deterministic=True)
-        if isinstance(kind, Sampler):
+            item = got.item(choice)
+            if kind.map is None:
+                return self._after(self._bound(step, item, values, deterministic=True), state, kind)
             try:
-                out = self._call(step.stream, kind, values + (choice,), state, bindings)
+                out = kind.map(*values, item)
             except Exception as exc:  # noqa: BLE001
                 return self._fail(step, values, "error", f"{type(exc).__name__}: {exc}")
-            return self._bound(step, as_outputs(out, len(step.outputs)), values)
-        got = self._memo.get(key, _MISSING)
+            return self._after(self._bound(step, as_outputs(out, len(step.outputs)), values,
+                                           deterministic=True), state, kind)
+        if isinstance(kind, Sampler):
+            try:
+                out = self._call(step.stream, kind, values + (choice,), state, bindings, rng)
+            except Exception as exc:  # noqa: BLE001
+                return self._fail(step, values, "error", f"{type(exc).__name__}: {exc}")
+            return self._after(self._bound(step, as_outputs(out, len(step.outputs)), values), state, kind)
+        got = self._memo.get(key, _MISSING) if kind.memo else _MISSING
         if got is _MISSING:
             try:
-                got = self._call(step.stream, kind, values, state, bindings)
+                got = self._call(step.stream, kind, values, state, bindings, rng)
             except Exception as exc:  # noqa: BLE001
                 got = _Error(f"{type(exc).__name__}: {exc}")
-            self._memo[key] = got
+            if kind.memo:
+                self._memo[key] = got
+        fixed = not repeats(kind)
         if isinstance(got, _Error):
-            return self._fail(step, values, "error", got.text)
+            return self._fail(step, values, "error", got.text, fixed)
         if isinstance(kind, Test):
-            ok = bool(got) != step.negated
-            if ok:
-                return Outcome(True, deterministic=True)
-            return self._fail(step, values, "true" if step.negated else "false", "")
-        return self._bound(step, as_outputs(got, len(step.outputs)), values, deterministic=True)
+            if isinstance(got, Failed):
+                return self._fail(step, values, got.reason, got.detail, fixed)
+            if bool(got) != step.negated:
+                return self._after(Outcome(True, deterministic=fixed), state, kind)
+            return self._fail(step, values, "true" if step.negated else "false", "", fixed)
+        return self._after(self._bound(step, as_outputs(got, len(step.outputs)), values,
+                                       deterministic=fixed), state, kind)
+
+    # -- the world, when there is one ------------------------------------------------------
+    def _restore(self, state) -> None:
+        if self.world is not None:
+            self.world.restore(state[1])
+
+    def _after(self, out: Outcome, state, kind) -> Outcome:
+        """A successful stream's outcome with its motion cost and the world as it left it."""
+        if not out.ok:
+            return out
+        cost = kind.cost(*out.outputs.values()) if kind.cost is not None and out.outputs else 0.0
+        new_state = (state[0], self.world.save()) if self.world is not None else None
+        if cost or new_state is not None:
+            return Outcome(True, out.outputs, new_state, cost, deterministic=out.deterministic)
+        return out
 
     # -- streams --------------------------------------------------------------------------
     def _inputs(self, step: StreamStep, bindings, state, kind) -> tuple[tuple, tuple]:
@@ -135,24 +175,26 @@ class StreamMapRunner:
     def _fluents(self, step: StreamStep, state, bindings) -> list[tuple]:
         wanted = set(self.p.streams.stream(step.stream).fluents)
         out = []
-        for f in sorted(state):
+        for f in sorted(state[0] if self.world is not None else state):
             if f[0] in wanted:
                 out.append((f[0],) + tuple(bindings[a] if is_placeholder(a) else self.table.value(a)
                                            for a in f[1:]))
         return out
 
-    def _call(self, name: str, kind, values: tuple, state, bindings):
+    def _call(self, name: str, kind, values: tuple, state, bindings, rng):
         self.calls[name] = self.calls.get(name, 0) + 1
-        if getattr(kind, "fluents", False):
-            step = StreamStep(name, (), ())
-            return kind.fn(*values, fluents=self._fluents(step, state, bindings))
-        return kind.fn(*values)
+        kw = {}
+        if kind.fluents:
+            kw["fluents"] = self._fluents(StreamStep(name, (), ()), state, bindings)
+        if kind.rng:
+            kw["rng"] = rng
+        return kind.fn(*values, **kw)
 
-    def _draw(self, step, kind, values, key, index: int, state, bindings) -> Outcome:
+    def _draw(self, step, kind, values, key, index: int, state, bindings, rng) -> Outcome:
         draws = self._memo.get(key)
         if draws is None:
             try:
-                draws = _Draws(iter(self._call(step.stream, kind, values, state, bindings)))
+                draws = _Draws(iter(self._call(step.stream, kind, values, state, bindings, rng)))
             except Exception as exc:  # noqa: BLE001
                 draws = _Draws(iter(()))
                 draws.done, draws.error = True, f"{type(exc).__name__}: {exc}"
@@ -179,6 +221,8 @@ class StreamMapRunner:
     def _bound(self, step: StreamStep, outs: tuple | None, values, deterministic: bool = False) -> Outcome:
         if outs is None:
             return self._fail(step, values, "none", "", deterministic)
+        if len(outs) == 1 and isinstance(outs[0], Failed):
+            return self._fail(step, values, outs[0].reason, outs[0].detail, deterministic)
         return Outcome(True, dict(zip(step.outputs, outs)), deterministic=deterministic)
 
     def _fail(self, step, values, reason: str, detail: str, deterministic: bool = True) -> Outcome:
@@ -199,15 +243,28 @@ class StreamMapRunner:
         except _CostError as exc:
             return Outcome(False, failure=Failure(step.action, "cost", tuple(step.args), str(exc)),
                            deterministic=True)
+        facts = state[0] if self.world is not None else state
         if self._plain[step.action]:
             adds = {fact(e.atom, subst) for e in act.effects if isinstance(e, Literal) and e.positive}
             dels = {fact(e.atom, subst) for e in act.effects if isinstance(e, Literal) and not e.positive}
-            new = (state - dels) | adds
+            new = frozenset((facts - dels) | adds)
         else:
-            both = FactIndex(set(state) | self._static.all())
+            both = FactIndex(set(facts) | self._static.all())
             after = successor(self.p.domain, step.action, step.args, both, self._objects_all())
             new = frozenset(f for f in after.all() if f[0] in self.fluent_predicates)
-        return Outcome(True, state=frozenset(new), motion_cost=cost, deterministic=True)
+        motion = cost if self._action_motion else 0.0
+        if self.world is None:
+            return Outcome(True, state=new, motion_cost=motion, deterministic=True)
+        apply = self.world_actions.get(step.action)
+        if apply is not None:
+            args = [bindings[a] if is_placeholder(a) else self.table.value(a) for a in step.args]
+            try:
+                got = apply(*args)
+            except Exception as exc:  # noqa: BLE001 - a broken world update fails this step
+                got = Failed("error", f"{type(exc).__name__}: {exc}")
+            if isinstance(got, Failed):
+                return Outcome(False, failure=Failure(step.action, got.reason, tuple(step.args), got.detail))
+        return Outcome(True, state=(new, self.world.save()), motion_cost=motion)
 
     def action_cost(self, step: ActionStep, bindings) -> float:
         act = self._actions[step.action]
@@ -240,6 +297,29 @@ class StreamMapRunner:
         if self._objects is None:
             self._objects = Objects(self.p.domain.constants + self.p.pddl.objects, self.p.domain.types)
         return self._objects
+
+
+class _Choices:
+    """A list function's answer: its items, and the choices shown to the policy (the items
+    themselves when they are single hashable values, else their indices)."""
+
+    __slots__ = ("items", "shown", "_index")
+
+    def __init__(self, items: list, mapped: bool) -> None:
+        self.items = items
+        plain = [it if mapped else (it[0] if len(it) == 1 else it) for it in items]
+        try:
+            index = {v: i for i, v in enumerate(plain)}
+            ok = len(index) == len(plain)
+        except TypeError:
+            ok = False
+        if ok:
+            self.shown, self._index = tuple(plain), index
+        else:
+            self.shown, self._index = tuple(range(len(items))), None
+
+    def item(self, choice):
+        return self.items[self._index[choice] if self._index is not None else int(choice)]
 
 
 class _Error:
