@@ -24,11 +24,6 @@ _DRAW = Decision("continuous", dim=0)
 _LIST = Decision("discrete", dynamic=True)
 
 
-def _short(v: Any) -> str:
-    text = repr(v)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 class _Draws:
     """One generator on one input: what it gave so far, in order."""
 
@@ -87,17 +82,17 @@ class StreamMapRunner:
                 raw = [] if raw is None else list(raw)
                 got = raw if kind.map is not None else [as_outputs(o, len(step.outputs)) for o in raw]
                 if any(o is None for o in got):
-                    got = Failure(step.stream, "bad-output", self._describe(values),
+                    got = Failure(step.stream, "bad-output", tuple(step.inputs),
                                   f"a list function returns a list of {len(step.outputs)}-tuples")
                 else:
                     got = _Choices(got, kind.map is not None)
             except Exception as exc:  # noqa: BLE001 - a crash is this call's failure
-                got = Failure(step.stream, "error", self._describe(values), f"{type(exc).__name__}: {exc}")
+                got = Failure(step.stream, "error", tuple(step.inputs), f"{type(exc).__name__}: {exc}")
             self._memo[key] = got
         if isinstance(got, Failure):
             return got
         if not got.items:
-            return Failure(step.stream, "empty", self._describe(values), "the list function returned no choice")
+            return Failure(step.stream, "empty", tuple(step.inputs), "the list function returned no choice")
         return got.shown
 
     def run(self, step: Step, bindings: Mapping[str, Any], choice: Any, state, rng) -> Outcome:
@@ -164,8 +159,10 @@ class StreamMapRunner:
     # -- streams --------------------------------------------------------------------------
     def _inputs(self, step: StreamStep, bindings, state, kind) -> tuple[tuple, tuple]:
         values = tuple(bindings[n] if is_placeholder(n) else self.table.value(n) for n in step.inputs)
+        if not (kind.memo or isinstance(kind, (Generator, ListFn))):
+            return values, None       # never looked up: no names to make, no values kept alive
         key = (step.stream,) + tuple(map(self.table.name, values))
-        if getattr(kind, "fluents", False):
+        if kind.fluents:
             key += (self._fluent_key(step, state, bindings),)
         return values, key
 
@@ -214,7 +211,7 @@ class StreamMapRunner:
                 draws.got.append(item)
         if index >= len(draws.got):
             reason, detail = ("error", draws.error) if draws.error else ("exhausted", "")
-            return Outcome(False, failure=Failure(step.stream, reason, self._describe(values), detail),
+            return Outcome(False, failure=Failure(step.stream, reason, tuple(step.inputs), detail),
                            deterministic=True, exhausted=True)
         return self._bound(step, as_outputs(draws.got[index], len(step.outputs)), values)
 
@@ -226,12 +223,8 @@ class StreamMapRunner:
         return Outcome(True, dict(zip(step.outputs, outs)), deterministic=deterministic)
 
     def _fail(self, step, values, reason: str, detail: str, deterministic: bool = True) -> Outcome:
-        return Outcome(False, failure=Failure(step.name, reason, self._describe(values), detail),
+        return Outcome(False, failure=Failure(step.name, reason, tuple(step.inputs), detail),
                        deterministic=deterministic)
-
-    @staticmethod
-    def _describe(values) -> tuple[str, ...]:
-        return tuple(_short(v) for v in values)
 
     # -- actions --------------------------------------------------------------------------
     def _action(self, step: ActionStep, bindings, state: frozenset) -> Outcome:
