@@ -6,8 +6,9 @@ Its domain.pddl, stream.pddl and stream functions (examples/continuous_tamp/prim
 are loaded from the PDDLStream tree given, unchanged; only the imports of its run.py's
 `pddlstream_from_tamp` / `create_problem` change, to treetamp.pddlstream (written out
 below, as a user switching would). Each solve's plan is replayed with PDDLStream's own
-`apply_action` and checked against the goal. Each seed runs in a fresh process (cold
-caches, like PDDLStream's runs), unless --warm.
+`apply_action` and checked against the goal. Each seed runs in a fresh process, unless
+--warm; with --cold each process also gets an empty K* answer cache (a first run on a
+fresh machine), otherwise they share the user's cache.
 """
 from __future__ import annotations
 
@@ -103,6 +104,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--max-time", type=float, default=30.0)
     ap.add_argument("--warm", action="store_true", help="all seeds in this process")
+    ap.add_argument("--cold", action="store_true", help="an empty K* cache for every seed")
     ap.add_argument("--one", nargs=2, metavar=("PROBLEM", "SEED"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.one:
@@ -114,9 +116,16 @@ def main(argv=None) -> int:
             if args.warm:
                 rows.append(one(args.pddlstream, problem, seed, args.max_time))
             else:
-                out = subprocess.run([sys.executable, __file__, "--pddlstream", args.pddlstream,
-                                      "--max-time", str(args.max_time), "--one", problem, str(seed)],
-                                     capture_output=True, text=True, check=True)
+                import os
+                import tempfile
+
+                env = dict(os.environ)
+                with tempfile.TemporaryDirectory() as cache:
+                    if args.cold:
+                        env["XDG_CACHE_HOME"] = cache
+                    out = subprocess.run([sys.executable, __file__, "--pddlstream", args.pddlstream,
+                                          "--max-time", str(args.max_time), "--one", problem, str(seed)],
+                                         capture_output=True, text=True, check=True, env=env)
                 rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
             print(json.dumps(rows[-1]), flush=True)
         ok = [r for r in rows if r["solved"] and r["replayed"]]
