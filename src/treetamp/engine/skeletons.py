@@ -24,7 +24,7 @@ from treetamp.skeleton.types import Skeleton
 TARGETED_K = 10
 # Failures an object must be named in before a targeted question is asked for it: one
 # unlucky sample (a block set down next to another) is not yet a blocker.
-TARGET_MIN_BLAME = 2
+TARGET_MIN_BLAME = 1
 
 
 class SkeletonSource:
