@@ -173,3 +173,24 @@ def test_pddlstream_names_and_return_value():
         ps.solve(ps.PDDLProblem("(define (domain d) (:durative-action x))", {}, None, {}, [], ("p",)))
     with pytest.raises(ps.NotSupported, match="debug"):
         ps.solve(ps.PDDLProblem(DOMAIN, {}, STREAMS, "debug", [], ("Placed", "a")))
+
+
+def test_pddlstream_takes_several_stream_files():
+    from treetamp import pddlstream as ps
+
+    first, second = STREAMS.split("  (:stream clear")
+    second = "(define (stream more)\n  (:stream clear" + second
+    first = first + ")"
+
+    def spot(b):
+        yield (np.array([9.0]),)
+
+    init = [("Block", "a"), ("Pose", "a", np.array([0.0])), ("HandEmpty",)]
+    init.append(("AtPose", "a", init[1][2]))
+    prob = ps.PDDLProblem(DOMAIN, {}, [first, second],
+                          {"spot": ps.from_gen_fn(spot), "clear": ps.from_test(lambda *a: True),
+                           "cost": ps.fn_from_constant(3)}, init, ("Placed", "a"))
+    plan, cost, _ = ps.solve(prob, max_time=5, seed=0)
+    assert [name for name, _ in plan] == ["pick", "place"]
+    with pytest.raises(InputError, match="defined in two stream files"):
+        ps.solve(ps.PDDLProblem(DOMAIN, {}, [STREAMS, STREAMS], {}, init, ("Placed", "a")))

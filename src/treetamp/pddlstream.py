@@ -155,32 +155,37 @@ def _refuse(problem: PDDLProblem) -> None:
 
 def to_engine(problem: PDDLProblem):
     """The engine's Problem of a PDDLProblem."""
+    from treetamp.lang.pddl import parse_domain
+
     _refuse(problem)
-    texts = _texts(problem.stream_pddl)
-    stream = _merge(texts)
-    return make_problem(problem.domain_pddl, stream, problem.init, problem.goal,
-                        problem.stream_map, problem.constant_map)
+    domain = parse_domain(problem.domain_pddl, "<domain>")
+    return make_problem(domain, _merge(_texts(problem.stream_pddl), domain), problem.init,
+                        problem.goal, problem.stream_map, problem.constant_map)
 
 
-def _merge(texts: list[str]) -> str | None:
-    """Several stream files as one (their sections side by side)."""
-    if not texts:
+def _merge(texts: list[str], domain):
+    """Several stream files as one StreamFile (PDDLStream takes a list); each keeps its own
+    name in error messages."""
+    from dataclasses import replace
+
+    from treetamp.lang.ast import StreamFile
+    from treetamp.lang.streams import parse_streams
+
+    files = [parse_streams(t, f"<stream {i}>" if len(texts) > 1 else "<stream>", domain)
+             for i, t in enumerate(texts)]
+    if not files:
         return None
-    if len(texts) == 1:
-        return texts[0]
-    from treetamp.lang.sexpr import parse_sexpr
-
-    bodies = []
-    for i, text in enumerate(texts):
-        node = parse_sexpr(text, f"<stream {i}>")
-        start, end = node.line, None
-        # keep the text after the '(define (stream NAME)' header, without the final ')'
-        head_end = text.lower().index("(stream")
-        head_end = text.index(")", head_end) + 1
-        body = text[head_end:text.rindex(")")]
-        bodies.append(body)
-        del start, end
-    return "(define (stream merged)\n" + "\n".join(bodies) + "\n)"
+    if len(files) == 1:
+        return files[0]
+    names = [st.name for f in files for st in f.streams]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputError(f"stream {dup[0]!r} is defined in two stream files", "<stream>")
+    merged = StreamFile("merged", tuple(st for f in files for st in f.streams),
+                        tuple(x for f in files for x in f.functions),
+                        tuple(x for f in files for x in f.predicates),
+                        tuple(x for f in files for x in f.rules), "<streams>")
+    return replace(merged, warnings=tuple(w for f in files for w in f.warnings))
 
 
 def solve(problem: PDDLProblem, algorithm: str = "adaptive", constraints=None, stream_info=None,
