@@ -149,6 +149,13 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
     from treetamp.streams.pick import PickStreams
     from treetamp.streams.pick_map import pick_actions, pick_stream_map
 
+    from treetamp.errors import InputError
+    from treetamp.world.goals import parse_goal
+
+    if any(f[0] == "on" for f in parse_goal(spec.goal)):
+        raise InputError(f"goal {spec.goal!r}: (On ...) goals need the place streams, which "
+                         "this version does not have yet; it plans (Holding BOX) goals",
+                         spec.source)
     search_policy = None
     try:
         streams = PickStreams(world)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from treetamp.world.geometry import Solid, penetration
+from treetamp.world.goals import goal_problems, region_problems
 from treetamp.world.robot import BASE_SIZE
 from treetamp.world.scenario import SceneSpec
 
@@ -72,9 +73,9 @@ def _support_problems(spec: SceneSpec) -> list[Problem]:
                         break
                     chain.add(cur)
                     cur = obstacles[cur].on
-    if spec.target not in boxes:
-        what = f"names unknown box {spec.target!r}" if spec.target else "must be (Holding BOX)"
-        problems.append((("goal",), f"goal {spec.goal!r} {what}"))
+    for i, field_, message in region_problems(spec):
+        problems.append((("regions", i, field_), message))
+    problems += [(("goal",), m) for m in goal_problems(spec)]
     return problems
 
 

@@ -56,6 +56,17 @@ class Box:
 
 
 @dataclass(frozen=True)
+class Region:
+    """An axis-aligned rectangle on a table top (world coordinates): a place to put boxes,
+    drawn in pictures, never a collision body."""
+
+    name: str
+    on: str
+    center: tuple[float, float]
+    size: tuple[float, float]
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     name: str
     family: str
@@ -65,12 +76,23 @@ class SceneSpec:
     boxes: tuple[Box, ...]
     goal: str
     source: str = "<memory>"
+    regions: tuple[Region, ...] = ()
 
     @property
     def target(self) -> str:
-        """The box named by the goal `(Holding NAME)`."""
+        """The box the goal is about: the held one of `(Holding NAME)`, else the first
+        box an `(On ...)` fact names ("" when the goal does not parse)."""
         m = GOAL_RE.match(self.goal.strip())
-        return m.group(1) if m else ""
+        if m:
+            return m.group(1)
+        from treetamp.world.goals import parse_goal
+
+        try:
+            facts = parse_goal(self.goal)
+        except ValueError:
+            return ""
+        held = [f[1] for f in facts if f[0] == "holding"]
+        return held[0] if held else facts[0][1]
 
     def box(self, name: str) -> Box:
         for b in self.boxes:
@@ -183,7 +205,8 @@ def parse_scene(text: str, file: str = "<input>"
     if root is None:
         raise InputError("empty scenario file", file)
     nodes: dict[tuple, yaml.Node] = {(): root}
-    top = r.mapping(root, "the scene", ("name", "robot", "tables", "boxes", "goal"), ("family", "obstacles"))
+    top = r.mapping(root, "the scene", ("name", "robot", "tables", "boxes", "goal"),
+                    ("family", "obstacles", "regions"))
     for k, v in top.items():
         nodes[(k,)] = v
     name = r.name(top["name"], "name")
@@ -222,9 +245,19 @@ def parse_scene(text: str, file: str = "<input>"
 
     obstacles = items("obstacles", Obstacle)
     boxes = items("boxes", Box)
+    regions = []
+    for i, rn in enumerate(r.sequence(top["regions"], "regions") if "regions" in top else []):
+        f = r.mapping(rn, f"regions[{i}]", ("name", "on", "center", "size"))
+        for k, v in f.items():
+            nodes[("regions", i, k)] = v
+        nodes[("regions", i)] = rn
+        size = r.numbers(f["size"], "region size [sx, sy]", (2,))
+        _positive(r, f["size"], size, "region size")
+        regions.append(Region(r.name(f["name"], "region name"), r.name(f["on"], "table"),
+                              r.numbers(f["center"], "region center [x, y]", (2,)), size))
     goal = r.string(top["goal"], "goal")
     spec = SceneSpec(name, family, base, tuple(tables), tuple(o for o, _ in obstacles),
-                     tuple(b for b, _ in boxes), goal, file)
+                     tuple(b for b, _ in boxes), goal, file, tuple(regions))
     # Explicit heights are checked with the geometry, keyed by field path.
     heights = {("obstacles", i): z for i, (_, z) in enumerate(obstacles) if z is not None}
     heights.update({("boxes", i): z for i, (_, z) in enumerate(boxes) if z is not None})
@@ -308,5 +341,9 @@ def scene_to_yaml(spec: SceneSpec) -> str:
         lines.append(f"{key}:" if seq else f"{key}: []")
         for o in seq:
             lines.append(f"  - {{name: {o.name}, on: {o.on}, pose: {_vec(o.pose)}, size: {_vec(o.size)}}}")
-    lines.append(f"goal: {spec.goal}")
+    if spec.regions:
+        lines.append("regions:")
+        for g in spec.regions:
+            lines.append(f"  - {{name: {g.name}, on: {g.on}, center: {_vec(g.center)}, size: {_vec(g.size)}}}")
+    lines.append(f"goal: '{spec.goal}'" if ":" in spec.goal else f"goal: {spec.goal}")
     return "\n".join(lines) + "\n"

@@ -4,7 +4,8 @@ Segments, in order: BaseTraj (the base drives with the arm as it is), ArmTraj (t
 arm moves at the current base), ("attach", obj, Grasp). Every edge is interpolated at
 2 cm / 0.05 rad and checked for collisions (robot, held box) and joint limits; each
 segment must start where the robot is; at an attach the tool point must be at the
-grasp within 5 mm / 2 deg; at the end the goal's target must be in the hand.
+grasp within 5 mm / 2 deg; at the end every goal fact must hold (world/goals.py:
+`(Holding B)` in the hand, `(On B S)` resting inside S) and no two boxes interpenetrate.
 
 The box about to be grasped may be touched during the arm motion that ends at its
 grasp (the fingers close around it); everything else counts.
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from treetamp.world.collision import CollisionChecker
+from treetamp.world.goals import final_problems
 from treetamp.world.motion import interpolate, plain_diff
 from treetamp.world.scenario import SceneSpec
 from treetamp.world.sim import World, pose_matrix
@@ -131,8 +133,5 @@ def _replay(world: World, spec: SceneSpec, segments) -> ValidationReport:
             world.attach(obj, grasp)
         else:
             problems.append(f"{where}: unknown segment {type(seg).__name__}")
-    target = spec.target
-    if world.held is None or world.held[0] != target:
-        held = world.held[0] if world.held else "nothing"
-        problems.append(f"at the end the hand holds {held}, the goal wants {target}")
+    problems += final_problems(spec, world)
     return ValidationReport(not problems, problems, world.counters.collision_checks)
