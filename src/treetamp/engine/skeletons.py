@@ -22,6 +22,8 @@ from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
 from treetamp.skeleton.types import Skeleton
 
 TARGETED_K = 10
+# Plans asked of K* at most per targeted question (its doubling loop stops there).
+TARGETED_MAX_ASK = 10
 # Failures an object must be named in before a targeted question is asked for it: one
 # unlucky sample (a block set down next to another) is not yet a blocker.
 TARGET_MIN_BLAME = 1
@@ -41,10 +43,10 @@ class SkeletonSource:
         self._next_k = k
         self._done = False
 
-    def _ask(self, pddl, k: int) -> SkeletonReport:
+    def _ask(self, pddl, k: int, max_ask: int = 2000) -> SkeletonReport:
         rep = generate_skeletons(self.problem.domain, self.problem.streams, pddl, k=k,
                                  max_levels=self.max_levels, timeout_s=self.timeout_s,
-                                 decided=self.decided)
+                                 decided=self.decided, max_ask=max_ask)
         self.reports.append(rep)
         return rep
 
@@ -96,7 +98,7 @@ class SkeletonSource:
                 continue
             self._asked.add(f)
             goal = And((self.pddl.goal, Not(Atom(f[0], tuple(f[1:])))))
-            rep = self._ask(replace(self.pddl, goal=goal), TARGETED_K)
+            rep = self._ask(replace(self.pddl, goal=goal), TARGETED_K, TARGETED_MAX_ASK)
             out += self._new(rep.skeletons)
         return out
 
