@@ -117,3 +117,23 @@ def test_skeletons_command_json():
     data = json.loads(out.stdout)
     assert data[0]["actions"][1] == {"name": "pick", "args": ["box1", "p-box1", "#g0", "#q0", "#a0", "#t1"]}
     assert data[0]["operators"][0] == {"stream": "sample-grasp-direction", "inputs": ["box1"], "outputs": ["#d0"]}
+
+
+def test_derive_one_pass_for_acyclic_axioms_equals_the_fixpoint():
+    from treetamp.lang.ast import And, Atom, Axiom, Exists, Not, Param
+    from treetamp.lang.semantics import FactIndex, Objects, derive
+
+    objs = Objects((Param("a"), Param("b"), Param("c")), {})
+    # listed out of order: C reads B, B reads A (negated)
+    ax = (Axiom(Atom("c", ("?x",)), (Param("?x"),), And((Atom("b", ("?x",)), Atom("p", ("?x",))))),
+          Axiom(Atom("b", ("?x",)), (Param("?x"),), And((Atom("q", ("?x",)), Not(Atom("a", ("?x",)))))),
+          Axiom(Atom("a", ("?x",)), (Param("?x"),), Exists((Param("?y"),), Atom("r", ("?x", "?y")))))
+    facts = FactIndex({("p", "a"), ("p", "b"), ("q", "a"), ("q", "b"), ("r", "a", "c")})
+    got = derive(ax, facts, objs).all()
+    assert ("a", "a") in got and ("b", "b") in got and ("c", "b") in got
+    assert ("b", "a") not in got and ("c", "a") not in got
+    # a recursive axiom (reach) still iterates to its fixpoint
+    rec = (Axiom(Atom("reach", ("?x",)), (Param("?x"),),
+                 Exists((Param("?y"),), And((Atom("edge", ("?y", "?x")), Atom("reach", ("?y",)))))),)
+    f2 = FactIndex({("reach", "a"), ("edge", "a", "b"), ("edge", "b", "c")})
+    assert {f for f in derive(rec, f2, objs).all() if f[0] == "reach"} == {("reach", "a"), ("reach", "b"), ("reach", "c")}

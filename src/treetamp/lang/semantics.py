@@ -164,6 +164,13 @@ def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects) -> FactI
     if not axioms:
         return facts
     closed = FactIndex(facts.all())
+    order = _layered(tuple(axioms))
+    if order is not None:
+        # Acyclic: each axiom after those it reads, so one pass reaches the fixpoint.
+        for ax in order:
+            for head in list(_derivable(ax, closed, objects)):
+                closed.add(head)
+        return closed
     changed = True
     while changed:
         changed = False
@@ -171,6 +178,49 @@ def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects) -> FactI
             for head in _derivable(ax, closed, objects):
                 changed |= closed.add(head)
     return closed
+
+
+_LAYERS: dict[tuple, tuple | None] = {}
+
+
+def _layered(axioms: tuple) -> tuple | None:
+    """The axioms in an order where every derived predicate a body reads is derived
+    before it; None when they depend on each other in a cycle (then: iterate to fixpoint)."""
+    if axioms in _LAYERS:
+        return _LAYERS[axioms]
+    heads = {ax.head.predicate for ax in axioms}
+    reads = {i: {a.predicate for a in _atoms(ax.body)} & heads for i, ax in enumerate(axioms)}
+    done: set[str] = set()
+    order: list = []
+    left = list(range(len(axioms)))
+    while left:
+        ready = [i for i in left if all(r in done for r in reads[i])]
+        if not ready:
+            _LAYERS[axioms] = None
+            return None
+        for i in ready:
+            order.append(axioms[i])
+            left.remove(i)
+        # a predicate is done once all its axioms are placed
+        placed = {ax.head.predicate for ax in order}
+        done = {h for h in placed if all(axioms[i].head.predicate != h for i in left)}
+    _LAYERS[axioms] = tuple(order)
+    return _LAYERS[axioms]
+
+
+def _atoms(f: Formula):
+    if isinstance(f, Atom):
+        yield f
+    elif isinstance(f, Not):
+        yield from _atoms(f.arg)
+    elif isinstance(f, (And, Or)):
+        for part in f.parts:
+            yield from _atoms(part)
+    elif isinstance(f, Imply):
+        yield from _atoms(f.condition)
+        yield from _atoms(f.consequence)
+    elif isinstance(f, (Exists, Forall)):
+        yield from _atoms(f.body)
 
 
 def _derivable(ax: Axiom, facts: FactIndex, objects: Objects) -> Iterator[Fact]:
