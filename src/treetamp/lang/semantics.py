@@ -175,7 +175,8 @@ def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects) -> FactI
     while changed:
         changed = False
         for ax in axioms:
-            for head in _derivable(ax, closed, objects):
+            # listed first: a recursive axiom would otherwise grow the set it is reading
+            for head in list(_derivable(ax, closed, objects)):
                 changed |= closed.add(head)
     return closed
 
