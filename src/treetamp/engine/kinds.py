@@ -18,7 +18,7 @@ generator when it is a generator function, else a function.
 from __future__ import annotations
 
 import inspect
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any, Callable
 
 
@@ -33,8 +33,9 @@ from typing import Any, Callable
 
 
 @dataclass(frozen=True)
-class Generator:
+class _Kind:
     fn: Callable[..., Any]
+    _: KW_ONLY
     fluents: bool = False
     rng: bool = False
     memo: bool = True
@@ -43,14 +44,14 @@ class Generator:
 
 
 @dataclass(frozen=True)
-class Sampler:
-    fn: Callable[..., Any]
+class Generator(_Kind):
+    pass
+
+
+@dataclass(frozen=True)
+class Sampler(_Kind):
     dim: int = 1
-    fluents: bool = False
-    rng: bool = False
-    memo: bool = False
-    cost: Callable[..., float] | None = None
-    deterministic: bool | None = None
+    memo: bool = field(default=False, kw_only=True)     # a seed is new each time
 
     def __post_init__(self) -> None:
         if self.dim < 1:
@@ -58,39 +59,23 @@ class Sampler:
 
 
 @dataclass(frozen=True)
-class ListFn:
+class ListFn(_Kind):
     """A discrete decision over `fn(*inputs)`'s list. With `map`, the list holds choices and
     `map(*inputs, choice)` computes the outputs (or a Failed): the discrete twin of Sampler.
     Choices that are single hashable values (enums, strings, ints) are shown to the policy as
     those values, others as their indices."""
 
-    fn: Callable[..., Any]
-    fluents: bool = False
-    rng: bool = False
-    memo: bool = True
-    cost: Callable[..., float] | None = None
-    deterministic: bool | None = None
     map: Callable[..., Any] | None = None
 
 
 @dataclass(frozen=True)
-class Function:
-    fn: Callable[..., Any]
-    fluents: bool = False
-    rng: bool = False
-    memo: bool = True
-    cost: Callable[..., float] | None = None
-    deterministic: bool | None = None
+class Function(_Kind):
+    pass
 
 
 @dataclass(frozen=True)
-class Test:
-    fn: Callable[..., Any]
-    fluents: bool = False
-    rng: bool = False
-    memo: bool = True
-    cost: Callable[..., float] | None = None
-    deterministic: bool | None = None
+class Test(_Kind):
+    pass
 
 
 @dataclass(frozen=True)

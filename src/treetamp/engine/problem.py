@@ -7,6 +7,7 @@ gives a function its value. Strings starting with `?` are variables inside a qua
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -193,7 +194,7 @@ def _bind_stream_map(domain: Domain, streams: StreamFile, stream_map: Mapping[st
         except TypeError as exc:
             raise InputError(f"stream {s.name!r}: {exc}", streams.file) from None
         if s.fluents and not getattr(kind, "fluents", False):
-            kind = type(kind)(**{**kind.__dict__, "fluents": True})
+            kind = dataclasses.replace(kind, fluents=True)
         kinds[s.name] = kind
     for p in streams.predicates:
         name = p.head.predicate

@@ -231,8 +231,7 @@ class StreamMapRunner:
         act = self._actions[step.action]
         subst = dict(zip((p.name for p in act.params), step.args))
         try:
-            cost = sum(self._cost(e.amount, subst, bindings) for e in act.effects
-                       if isinstance(e, Increase) and e.target.name == "total-cost")
+            cost = self.action_cost(step, bindings)
         except _CostError as exc:
             return Outcome(False, failure=Failure(step.action, "cost", tuple(step.args), str(exc)),
                            deterministic=True)

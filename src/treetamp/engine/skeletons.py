@@ -15,8 +15,6 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import replace
-from typing import Iterator
-
 from treetamp.lang.ast import And, Atom, Not
 from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
 from treetamp.skeleton.types import Skeleton

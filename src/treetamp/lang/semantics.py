@@ -6,11 +6,12 @@ early goals) and to find which stream certifies which precondition.
 from __future__ import annotations
 
 from collections import defaultdict
+from functools import lru_cache
 from itertools import product
 from typing import Iterable, Iterator, Mapping, Sequence
 
 from treetamp.lang.ast import (And, Atom, Axiom, Domain, Exists, Forall, ForallEffect, Formula,
-                               Imply, Increase, Literal, Not, Or, Param, When)
+                               Imply, Increase, Literal, Not, Or, Param, When, subformulas)
 
 Fact = tuple[str, ...]           # (predicate, arg1, ...)
 
@@ -181,23 +182,19 @@ def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects) -> FactI
     return closed
 
 
-_LAYERS: dict[tuple, tuple | None] = {}
-
-
+@lru_cache(maxsize=256)     # bounded: every problem's goal guard is a new axiom tuple
 def _layered(axioms: tuple) -> tuple | None:
     """The axioms in an order where every derived predicate a body reads is derived
     before it; None when they depend on each other in a cycle (then: iterate to fixpoint)."""
-    if axioms in _LAYERS:
-        return _LAYERS[axioms]
     heads = {ax.head.predicate for ax in axioms}
-    reads = {i: {a.predicate for a in _atoms(ax.body)} & heads for i, ax in enumerate(axioms)}
+    reads = {i: {a.predicate for a in subformulas(ax.body) if isinstance(a, Atom)} & heads
+             for i, ax in enumerate(axioms)}
     done: set[str] = set()
     order: list = []
     left = list(range(len(axioms)))
     while left:
         ready = [i for i in left if all(r in done for r in reads[i])]
         if not ready:
-            _LAYERS[axioms] = None
             return None
         for i in ready:
             order.append(axioms[i])
@@ -205,23 +202,7 @@ def _layered(axioms: tuple) -> tuple | None:
         # a predicate is done once all its axioms are placed
         placed = {ax.head.predicate for ax in order}
         done = {h for h in placed if all(axioms[i].head.predicate != h for i in left)}
-    _LAYERS[axioms] = tuple(order)
-    return _LAYERS[axioms]
-
-
-def _atoms(f: Formula):
-    if isinstance(f, Atom):
-        yield f
-    elif isinstance(f, Not):
-        yield from _atoms(f.arg)
-    elif isinstance(f, (And, Or)):
-        for part in f.parts:
-            yield from _atoms(part)
-    elif isinstance(f, Imply):
-        yield from _atoms(f.condition)
-        yield from _atoms(f.consequence)
-    elif isinstance(f, (Exists, Forall)):
-        yield from _atoms(f.body)
+    return tuple(order)
 
 
 def _derivable(ax: Axiom, facts: FactIndex, objects: Objects) -> Iterator[Fact]:

@@ -149,7 +149,7 @@ class Expander:
         return self._advance(node, node.level + 1, bindings, state, cost, choice)
 
     def _blame(self, step: Step, node: Node) -> None:
-        acted = node.branch.acted_on
+        acted = node.branch.skeleton.acted_on
         # A runner may say which objects actions can change at all (those in fluent facts):
         # a region or a table is never to blame, nothing would move it.
         movable = getattr(self.runner, "movable", None)

@@ -17,7 +17,7 @@ from treetamp.search.nodes import Node
 from treetamp.search.plan import PlanStep, best_success, extract_plan, mark_plan_path
 from treetamp.search.tree import backup, child_select, expand_test, refresh
 from treetamp.search.ucb import select_ucb
-from treetamp.skeleton.types import Skeleton, is_placeholder
+from treetamp.skeleton.types import Skeleton
 
 # How many unopened skeletons the failure-guided rule looks at.
 LOOKAHEAD = 64
@@ -158,14 +158,10 @@ class _Skeletons:
         return any(_score(sk, blame)[0] > 0 for sk in self._pending)
 
 
-def acted_on(skeleton: Skeleton) -> set[str]:
-    return {a for step in skeleton.actions for a in step.args if not is_placeholder(a)}
-
-
 def _score(skeleton: Skeleton, blame: Counter) -> tuple[int, int]:
     """How much blame the skeleton's actions address, and how early (moving the blocker
     first, not after the failing step)."""
-    total = sum(blame[o] for o in acted_on(skeleton) if o in blame)
+    total = sum(blame[o] for o in skeleton.acted_on if o in blame)
     first = next((i for i, a in enumerate(skeleton.actions) if any(x in blame for x in a.args)),
                  len(skeleton.actions))
     return (total, -first) if total else (0, 0)

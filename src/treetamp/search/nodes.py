@@ -59,15 +59,6 @@ class Branch:
     index: int
 
     @property
-    def acted_on(self) -> frozenset[str]:
-        """The real objects this skeleton's actions take as arguments."""
-        got = self.__dict__.get("_acted")
-        if got is None:
-            got = frozenset(a for s in self.skeleton.actions for a in s.args if not a.startswith("#"))
-            object.__setattr__(self, "_acted", got)
-        return got
-
-    @property
     def depth_total(self) -> int:
         """The paper's depth_i: how many depths a complete binding passes through."""
         return len(self.segments)

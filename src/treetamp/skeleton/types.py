@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 
 def is_placeholder(name: str) -> bool:
@@ -63,6 +64,11 @@ class Skeleton:
     operators: tuple[Step, ...]
     cost: float = 0.0
     index: int = field(default=0, compare=False)
+
+    @cached_property
+    def acted_on(self) -> frozenset[str]:
+        """The real objects (not placeholders) its actions take as arguments."""
+        return frozenset(a for step in self.actions for a in step.args if not is_placeholder(a))
 
     def placeholders(self) -> tuple[str, ...]:
         seen: dict[str, None] = {}
