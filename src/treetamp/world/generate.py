@@ -1,4 +1,6 @@
-"""Random scene families of DESIGN §1: open, blocked, unreachable, cluttered.
+"""Random scene families of DESIGN §1: open, blocked, unreachable, cluttered; and the
+rearrangement families of DESIGN §1/§11 (place, rearrange, packing), built in
+generate_rearrange.py on the same _Builder.
 
 Deterministic: one numpy default_rng(seed) draws everything in a fixed order, and every
 value is rounded (mm, mrad) before it is used, so the YAML text is the same on every
@@ -12,6 +14,7 @@ Layout, per family:
 - unreachable: a 2.4-3.0 m table; the target at least 1.15 m from every edge.
 - cluttered: a larger table with 6-12 boxes, the target with 1-3 closed faces, and
   pillars on the floor that leave passages of 0.75-1.0 m for the base.
+- place, rearrange, packing: see generate_rearrange.py (goals with `(On BOX REGION)`).
 """
 from __future__ import annotations
 
@@ -22,9 +25,10 @@ import numpy as np
 
 from treetamp.errors import InputError
 from treetamp.world.checks import scene_problems
-from treetamp.world.scenario import Box, Obstacle, SceneSpec, Table, scene_to_yaml
+from treetamp.world.scenario import Box, Obstacle, Region, SceneSpec, Table, scene_to_yaml
 
-FAMILIES = ("open", "blocked", "unreachable", "cluttered")
+FAMILIES = ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing")
+REARRANGE_FAMILIES = ("place", "rearrange", "packing")
 MAX_TRIES = 200
 
 
@@ -39,6 +43,8 @@ class _Builder:
         self.tables: list[Table] = []
         self.obstacles: list[Obstacle] = []
         self.boxes: list[Box] = []
+        self.regions: list[Region] = []
+        self.goal: str | None = None          # None: (Holding target)
 
     def u(self, lo: float, hi: float, nd: int = 3) -> float:
         return _r(self.rng.uniform(lo, hi), nd)
@@ -91,12 +97,14 @@ class _Builder:
                 return False
         return not scene_problems(trial, {})
 
-    def spec(self, name: str, family: str, base, target: str = "box0", extra=None) -> SceneSpec:
+    def spec(self, name: str, family: str, base, target: str = "box0", extra=None,
+             goal: str | None = None) -> SceneSpec:
+        """The scene so far; the goal is `goal`, else self.goal, else (Holding target)."""
         boxes = list(self.boxes) + ([extra] if isinstance(extra, Box) else [])
         obstacles = list(self.obstacles) + ([extra] if isinstance(extra, Obstacle) else [])
-        goal = f"(Holding {target})"
+        goal = goal or self.goal or f"(Holding {target})"
         return SceneSpec(name, family, tuple(_r(v) for v in base), tuple(self.tables), tuple(obstacles),
-                         tuple(boxes), goal, f"generated:{family}")
+                         tuple(boxes), goal, f"generated:{family}", tuple(self.regions))
 
     def robot_start(self, name: str, family: str, clearance=(0.5, 1.3)) -> SceneSpec | None:
         """Put the robot somewhere on the floor around the tables, not inside anything."""
@@ -182,6 +190,10 @@ def _shelf(b: _Builder, t: Table, x: float, y: float, ang: float, size) -> None:
 
 
 def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
+    if family in REARRANGE_FAMILIES:
+        from treetamp.world.generate_rearrange import one_rearrange
+
+        return one_rearrange(family, name, rng)
     b = _Builder(rng)
     if family == "unreachable":
         s = (b.u(2.4, 3.0, 2), b.u(2.4, 3.0, 2))
