@@ -15,7 +15,7 @@ from treetamp.lang.streams import load_streams
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
 from treetamp.skeleton import generate, kstar, plancache
 from treetamp.skeleton.fdtranslate import translate_files
-from treetamp.skeleton.generate import generate_skeletons, guard_goal, needs_blind
+from treetamp.skeleton.generate import generate_skeletons, guard_goal, needs_blind, used_axioms
 from treetamp.skeleton.instantiate import instantiate, optimistic_problem
 
 DATA = Path(__file__).parent / "data"
@@ -45,6 +45,7 @@ def planner_texts(domain, streams, problem) -> tuple[str, str, str]:
     opt = instantiate(domain, streams, problem)
     names = NameMap()
     constants = {t.name: v for t, v in problem.numeric_init if not t.args}
+    domain = used_axioms(domain, problem.goal)
     guarded, oproblem = guard_goal(domain, optimistic_problem(problem, opt))
     heuristic = "blind()" if needs_blind(domain) else kstar.DEFAULT_HEURISTIC
     return (domain_to_pddl(guarded, names, constants), problem_to_pddl(oproblem, guarded, names),
@@ -117,11 +118,17 @@ def test_fast_path_returns_what_the_subprocess_path_returns(name, cache_home):
     else:
         assert plain.plans
     if name == "pick-3-place":
-        assert len(plain.plans) == k and len({p.cost for p in plain.plans}) > 1
+        # Pick the target, or set one or both others aside first (in either order): a box
+        # set down is never picked up again where it stands, so the space ends at five.
+        assert len(plain.plans) == 5 and plain.exhausted and len({p.cost for p in plain.plans}) > 1
 
 
-def test_skeletons_are_the_same_on_the_subprocess_path(cache_home, monkeypatch):
-    d = load_domain(PKG / "pick_domain.pddl")
+def test_skeletons_are_the_same_on_the_subprocess_path(cache_home, monkeypatch, tmp_path):
+    # Without the rule that a box set down is not picked up again where it stands, K*
+    # returns place-and-pick-again loops that the builder rejects: the doubling loop runs.
+    text = (PKG / "pick_domain.pddl").read_text().replace("(not (Released ?o ?p))", "")
+    (tmp_path / "loops.pddl").write_text(text)
+    d = load_domain(tmp_path / "loops.pddl")
     s = load_streams(PKG / "pick_stream.pddl", d)
     problem = parse_problem(pick_problem(3, placing=True), d, "t", s)
     fast = generate_skeletons(d, s, problem, k=10)

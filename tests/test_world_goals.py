@@ -97,11 +97,3 @@ def test_final_state_in_a_world():
         assert any("interpenetrate" in p for p in final_problems(stacked, world))
     finally:
         world.close()
-
-
-def test_planner_says_clearly_that_on_goals_are_not_planned_yet():
-    from treetamp.planner import solve
-
-    spec = load_scenario_text(SCENE, "scene.yaml")
-    with pytest.raises(InputError, match="need the place streams"):
-        solve(spec, policy="random", seed=0)

@@ -20,6 +20,7 @@ from treetamp.search.config import SearchConfig
 
 DATA = Path(__file__).parent / "data"
 POLICIES = ("random", "learned")
+MAX_K = 160          # skeletons K* may be asked for in one round (rounds: k, 2k, ... MAX_K)
 
 
 @functools.lru_cache(maxsize=1)
@@ -29,17 +30,40 @@ def pick_files():
     return domain, load_streams(DATA / "pick_stream.pddl", domain)
 
 
-def scene_problem_text(spec, placing: bool) -> str:
-    """The pick problem of a scene: boxes at their initial poses, the robot at q0."""
-    objects = ["q0"] + [t.name for t in spec.tables]
+def placements(spec, aside: bool) -> dict[str, tuple[str, ...]]:
+    """Where each box may be set down: the surfaces the goal puts it on and, with `aside`,
+    the table it stands on (moving it out of the way of another)."""
+    from treetamp.world.goals import parse_goal
+
+    out: dict[str, list[str]] = {}
+    for f in parse_goal(spec.goal):
+        if f[0] == "on":
+            out.setdefault(f[1], []).append(f[2])
+    if aside:
+        for b in spec.boxes:
+            if b.on in {t.name for t in spec.tables} and b.on not in out.get(b.name, ()):
+                out.setdefault(b.name, []).append(b.on)
+    return {b: tuple(v) for b, v in out.items()}
+
+
+def scene_problem_text(spec, placeable: dict[str, tuple[str, ...]] | None = None) -> str:
+    """The problem of a scene: boxes at their initial poses, the robot at q0, and a
+    (Placeable BOX SURFACE) fact for each place a box may be set down."""
+    from treetamp.world.goals import on_problem
+
+    placeable = placeable or {}
+    objects = ["q0"] + [t.name for t in spec.tables] + [r.name for r in spec.regions]
     facts = ["(BaseConf q0)", "(AtBase q0)", "(HandEmpty)", "(CanMove)", "(= (ManipCost) 1)"]
-    facts += [f"(Surface {t.name})" for t in spec.tables]
+    facts += [f"(Surface {t.name})" for t in spec.tables] + [f"(Surface {r.name})" for r in spec.regions]
     for b in spec.boxes:
         objects += [b.name, f"p-{b.name}"]
         facts += [f"(Graspable {b.name})", f"(Pose {b.name} p-{b.name})",
                   f"(AtPose {b.name} p-{b.name})", f"(Supported {b.name} p-{b.name} {b.on})"]
-        if placing:
-            facts += [f"(Placeable {b.name} {t.name})" for t in spec.tables]
+        bottom = spec.bottom(b)
+        facts += [f"(Supported {b.name} p-{b.name} {r.name})" for r in spec.regions
+                  if r.on == b.on and on_problem(spec, b.name, b.pose[0], b.pose[1], bottom, b.pose[2],
+                                                 r.name) is None]
+        facts += [f"(Placeable {b.name} {s})" for s in placeable.get(b.name, ())]
     return (f"(define (problem {spec.name})\n  (:domain pick)\n  (:objects {' '.join(objects)})\n"
             f"  (:init {' '.join(facts)})\n  (:goal {spec.goal})\n  (:metric minimize (total-cost)))\n")
 
@@ -97,6 +121,8 @@ def _segments(plan) -> list:
     segs: list = []
     for action, args in plan:
         if action.action == "move-free-base":
+            if getattr(args[2], "stow", None) is not None:
+                segs.append(args[2].stow)
             segs.append(args[2])
         elif action.action == "pick":
             segs.append(args[5])
@@ -143,38 +169,39 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
     LearnedPolicy)."""
     from treetamp.engine.problem import problem_from_pddl
     from treetamp.engine.runner import StreamMapRunner
-    from treetamp.search.mcts import search
+    from treetamp.engine.skeletons import SkeletonSource, Tiers
     from treetamp.search.export import tree_to_dict
-    from treetamp.skeleton.generate import generate_skeletons
-    from treetamp.streams.pick import PickStreams
+    from treetamp.search.mcts import search
     from treetamp.streams.pick_map import pick_actions, pick_stream_map
+    from treetamp.streams.place import PlaceStreams
 
-    from treetamp.errors import InputError
-    from treetamp.world.goals import parse_goal
-
-    if any(f[0] == "on" for f in parse_goal(spec.goal)):
-        raise InputError(f"goal {spec.goal!r}: (On ...) goals need the place streams, which "
-                         "this version does not have yet; it plans (Holding BOX) goals",
-                         spec.source)
     search_policy = None
     try:
-        streams = PickStreams(world)
+        streams = PlaceStreams(world)
         search_policy = make_policy(policy, world, streams, views=views)
         t_load = time.perf_counter()
         domain, sfile = pick_files()
-        placing = hasattr(streams, "place_pose")
-        problem = parse_problem(scene_problem_text(spec, placing), domain, f"{spec.name} (goal)", sfile)
-        report = generate_skeletons(domain, sfile, problem, k=k)
-        t_skel = time.perf_counter()
+        # Tiers of skeletons (engine.skeletons.Tiers): the goal's own moves first, then, when
+        # those are exhausted, every box may also be set aside on its table.
+        tiers = [placements(spec, False), placements(spec, True)]
+        if tiers[0] == tiers[1]:
+            tiers = tiers[1:]
+        pddls = [parse_problem(scene_problem_text(spec, t), domain, f"{spec.name} (goal)", sfile)
+                 for t in tiers]
         # The mobile manipulator is one client of the engine: its streams as a stream map,
         # its actions as updates of the World (streams/pick_map.py).
         engine_problem = problem_from_pddl(
-            domain, sfile, problem, pick_stream_map(streams), values={"q0": _base_conf(spec.robot_base)},
+            domain, sfile, pddls[-1], pick_stream_map(streams), values={"q0": _base_conf(spec.robot_base)},
             world=world, actions=pick_actions(world), motion_cost="streams")
         runner = StreamMapRunner(engine_problem)
+        budget = max(1.0, time_limit)
+        source = Tiers([SkeletonSource(engine_problem, pd, (), runner.root_facts(), k, MAX_K, 8, budget)
+                        for pd in pddls])
+        source.sources[0].plan_round()
+        t_skel = time.perf_counter()
         rng = np.random.default_rng(seed)
         remaining = max(0.0, time_limit - (t_skel - t0))
-        result = search(report.skeletons, runner, search_policy, rng, config or SearchConfig(),
+        result = search(source, runner, search_policy, rng, config or SearchConfig(),
                         time_limit=remaining)
         t_search = time.perf_counter()
         counters = world.counters
@@ -200,7 +227,8 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
                 "skeleton": round(t_skel - t_load, 4), "search": round(t_search - t_skel, 4),
                 "validate": round(t_end - t_search, 4)},
         stats={"iterations": result.iterations, "nodes": result.nodes,
-               "skeletons": len(report.skeletons), "skeletons_opened": result.skeletons_opened,
+               "skeletons": source.seen, "skeletons_opened": result.skeletons_opened,
+               "planner_calls": source.planner_calls,
                "ik_calls": counters.ik_calls, "collision_checks": counters.collision_checks},
         failure=failure, stop_reason=result.stop_reason, problems=problems,
         directions=explain_directions(result.root), segments=segments,

@@ -2,7 +2,8 @@
 ; Heuristic for Robot Planning". Untyped, in PDDLStream's style: the stream file
 ; certifies the static facts (GraspDir, Grasp, Reach, BaseMotion, Kin, ArmMotion).
 (define (domain pick)
-  (:requirements :strips :equality :negative-preconditions :action-costs)
+  (:requirements :strips :equality :negative-preconditions :derived-predicates
+                 :existential-preconditions :action-costs)
   (:predicates
     (Graspable ?o) (Surface ?s) (Placeable ?o ?s)
     (Pose ?o ?p) (PlacePose ?o ?p) (Supported ?o ?p ?s) (AtPose ?o ?p)
@@ -10,8 +11,11 @@
     (BaseConf ?q) (AtBase ?q) (Reach ?o ?p ?g ?q)
     (BaseMotion ?q1 ?t ?q2)
     (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t)
-    (HandEmpty) (AtGrasp ?o ?g) (Holding ?o) (CanMove))
+    (HandEmpty) (AtGrasp ?o ?g) (Holding ?o) (CanMove) (On ?o ?s) (Released ?o ?p))
   (:functions (Dist ?q1 ?q2) (ManipCost))
+
+  ; A box is on a surface (a table or a region) when it stands at a pose supported there.
+  (:derived (On ?o ?s) (exists (?p) (and (Supported ?o ?p ?s) (AtPose ?o ?p))))
 
   ; CanMove forbids two base motions in a row, so skeletons never drive there and back.
   (:action move-free-base
@@ -22,17 +26,18 @@
 
   (:action pick
     :parameters (?o ?p ?g ?q ?a ?t)
-    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q)
+    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o ?p))
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
     :effect (and (AtGrasp ?o ?g) (Holding ?o) (CanMove) (not (AtPose ?o ?p)) (not (HandEmpty))
                  (increase (total-cost) (ManipCost))))
 
-  ; Only sampled placements: putting a box back where it was picked is never progress.
+  ; Only sampled placements: putting a box back where it was picked is never progress,
+  ; nor picking a box up again where it was just set down (Released).
   (:action place
     :parameters (?o ?p ?g ?q ?a ?t)
     :precondition (and (AtGrasp ?o ?g) (PlacePose ?o ?p) (AtBase ?q)
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
-    :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (not (AtGrasp ?o ?g)) (not (Holding ?o))
+    :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (Released ?o ?p) (not (AtGrasp ?o ?g)) (not (Holding ?o))
                  (increase (total-cost) (ManipCost))))
 
 )

@@ -89,6 +89,9 @@ class Failed:
 
     reason: str
     detail: str = ""
+    # Objects in the way (names as the problem's objects): the search blames them as it
+    # blames a failed step's inputs, so skeletons that act on them open first.
+    culprits: tuple[str, ...] = ()
 
 
 def repeats(kind) -> bool:

@@ -60,6 +60,10 @@ class StreamMapRunner:
     def root_state(self) -> frozenset:
         return self._root
 
+    def root_facts(self) -> frozenset:
+        """The initial fluent facts (the root state without its world token)."""
+        return self._root[0] if self.world is not None else self._root
+
     def decision(self, step: Step) -> Decision | None:
         if isinstance(step, StreamStep) and not step.negated:
             kind = self.p.stream_map.get(step.stream)
@@ -134,7 +138,7 @@ class StreamMapRunner:
             return self._fail(step, values, "error", got.text, fixed)
         if isinstance(kind, Test):
             if isinstance(got, Failed):
-                return self._fail(step, values, got.reason, got.detail, fixed)
+                return self._fail(step, values, got.reason, got.detail, fixed, got.culprits)
             if bool(got) != step.negated:
                 return self._after(Outcome(True, deterministic=fixed), state, kind)
             return self._fail(step, values, "true" if step.negated else "false", "", fixed)
@@ -219,12 +223,14 @@ class StreamMapRunner:
         if outs is None:
             return self._fail(step, values, "none", "", deterministic)
         if len(outs) == 1 and isinstance(outs[0], Failed):
-            return self._fail(step, values, outs[0].reason, outs[0].detail, deterministic)
+            return self._fail(step, values, outs[0].reason, outs[0].detail, deterministic,
+                              outs[0].culprits)
         return Outcome(True, dict(zip(step.outputs, outs)), deterministic=deterministic)
 
-    def _fail(self, step, values, reason: str, detail: str, deterministic: bool = True) -> Outcome:
-        return Outcome(False, failure=Failure(step.name, reason, tuple(step.inputs), detail),
-                       deterministic=deterministic)
+    def _fail(self, step, values, reason: str, detail: str, deterministic: bool = True,
+              culprits: tuple[str, ...] = ()) -> Outcome:
+        return Outcome(False, failure=Failure(step.name, reason, tuple(step.inputs), detail,
+                                              tuple(culprits)), deterministic=deterministic)
 
     # -- actions --------------------------------------------------------------------------
     def _action(self, step: ActionStep, bindings, state: frozenset) -> Outcome:
@@ -255,7 +261,8 @@ class StreamMapRunner:
             except Exception as exc:  # noqa: BLE001 - a broken world update fails this step
                 got = Failed("error", f"{type(exc).__name__}: {exc}")
             if isinstance(got, Failed):
-                return Outcome(False, failure=Failure(step.action, got.reason, tuple(step.args), got.detail))
+                return Outcome(False, failure=Failure(step.action, got.reason, tuple(step.args), got.detail,
+                                                      tuple(got.culprits)))
         return Outcome(True, state=(new, self.world.save()), motion_cost=motion)
 
     def action_cost(self, step: ActionStep, bindings) -> float:

@@ -103,3 +103,76 @@ class SkeletonSource:
     @property
     def planner_calls(self) -> int:
         return sum(r.planner_calls for r in self.reports)
+
+
+class Tiers:
+    """Skeleton sources over growing problems, e.g. picking alone, then picking and placing.
+
+    The next source is asked only when the one before has no skeleton left (K* said so), so
+    a problem the small space solves never pays for the large one. Every skeleton of every
+    tier is still handed out in turn: nothing is lost. Targeted questions go to the last
+    tier, the only one that can move what is blamed; blame that arrives before it is active
+    is kept and asked about the moment it starts, before its own first round.
+    """
+
+    def __init__(self, sources: list[SkeletonSource], need_blame: bool = True) -> None:
+        if not sources:
+            raise ValueError("Tiers needs at least one source")
+        self.sources = sources
+        # The last tier opens only once a failure has blamed something it could move: with
+        # nothing in the way (an unreachable target) it would only add futile skeletons.
+        self.need_blame = need_blame
+        self.waiting = False          # a tier is exhausted, the last one waits for blame
+        for later in sources[1:]:        # a skeleton a smaller tier handed out is not new
+            later._seen, later._actions = sources[0]._seen, sources[0]._actions
+        self.active = 0
+        self._front: list[Skeleton] = []
+        self._blame: Counter | None = None
+
+    def __iter__(self) -> "Tiers":
+        return self
+
+    def __next__(self) -> Skeleton:
+        while True:
+            if self._front:
+                return self._front.pop(0)
+            try:
+                return next(self.sources[self.active])
+            except StopIteration:
+                if self.active + 1 >= len(self.sources):
+                    raise
+                if self.need_blame and self.active + 2 == len(self.sources) and not self._blame:
+                    self.waiting = True
+                    raise
+                self._advance()
+
+    def _advance(self) -> None:
+        self.waiting = False
+        self.active += 1
+        if self._blame and self.active == len(self.sources) - 1:
+            self._front += self.sources[self.active].targeted(self._blame)
+
+    def ready(self) -> int:
+        return len(self._front) + self.sources[self.active].ready()
+
+    def targeted(self, blame: Counter) -> list[Skeleton]:
+        self._blame = Counter(blame)
+        if self.waiting:                 # the blame the last tier waited for
+            self._advance()
+            sk = next(self, None)
+            return [sk] if sk is not None else []
+        if self.active < len(self.sources) - 1:
+            return []
+        return self.sources[self.active].targeted(blame)
+
+    @property
+    def reports(self) -> list[SkeletonReport]:
+        return [r for s in self.sources for r in s.reports]
+
+    @property
+    def planner_calls(self) -> int:
+        return sum(s.planner_calls for s in self.sources)
+
+    @property
+    def seen(self) -> int:
+        return sum(len(s._seen) for s in self.sources)

@@ -94,7 +94,7 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
         decided, extra = decide_real_tests(problem, runner)
         pddl = replace(problem.pddl, init=problem.pddl.init + extra)
         t_eager = time.perf_counter()
-        source = SkeletonSource(problem, pddl, decided, runner.root_state(), k, max_k, max_levels,
+        source = SkeletonSource(problem, pddl, decided, runner.root_facts(), k, max_k, max_levels,
                                 max(1.0, time_limit))
         source.plan_round()
         t_skel = time.perf_counter()

@@ -135,7 +135,7 @@ class Expander:
                 self._attempt_done(node, seg, repeatable)
                 if outcome.exhausted and seg.kind == "decision":
                     node.exhausted = True      # a generator that stopped: no later draw
-                self._blame(step, node)
+                self._blame(step, node, failure)
                 self.failures.add(failure)
                 r = reward(node.level, node.branch.depth_total, cost, False, self.config)
                 return self._node("terminal", node, branch=node.branch, level=node.level,
@@ -148,12 +148,14 @@ class Expander:
         self._attempt_done(node, seg, repeatable)
         return self._advance(node, node.level + 1, bindings, state, cost, choice)
 
-    def _blame(self, step: Step, node: Node) -> None:
+    def _blame(self, step: Step, node: Node, failure: Failure | None = None) -> None:
         acted = node.branch.skeleton.acted_on
         # A runner may say which objects actions can change at all (those in fluent facts):
-        # a region or a table is never to blame, nothing would move it.
+        # a region or a table is never to blame, nothing would move it. Besides the step's
+        # inputs, the failure may name what was in its way (a box the hand hit).
         movable = getattr(self.runner, "movable", None)
-        for name in step_inputs(step):
+        culprits = failure.culprits if failure is not None else ()
+        for name in dict.fromkeys(tuple(step_inputs(step)) + tuple(culprits)):
             if not is_placeholder(name) and name not in acted and (movable is None or name in movable):
                 if name not in self.blame:
                     self.new_blame = True

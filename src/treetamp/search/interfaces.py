@@ -45,6 +45,7 @@ class Failure:
     reason: str
     inputs: tuple[str, ...] = ()
     detail: str = ""
+    culprits: tuple[str, ...] = ()        # objects the step found in its way
 
 
 @dataclass(frozen=True)

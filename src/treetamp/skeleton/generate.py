@@ -42,7 +42,8 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     opt = instantiate(domain, streams, problem, max_levels=max_levels, decided=decided)
     names = NameMap()
     constants = {t.name: v for t, v in problem.numeric_init if not t.args}
-    guarded, oproblem = guard_goal(bound_foralls(domain, streams), optimistic_problem(problem, opt))
+    planned = used_axioms(bound_foralls(domain, streams), problem.goal)
+    guarded, oproblem = guard_goal(planned, optimistic_problem(problem, opt))
     # The planner never sees a problem's name (output.sas has none): one fixed name lets the
     # scenes of a family that pose the same problem share plancache entries.
     oproblem = replace(oproblem, name=PROBLEM_NAME)
@@ -84,6 +85,35 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
         ask = min(ask * 2, max_ask)
     report.time_s = time.perf_counter() - start
     return report
+
+
+def used_axioms(domain: Domain, goal: Formula) -> Domain:
+    """The domain without the axioms that neither the goal, nor any precondition or effect
+    condition, nor a kept axiom needs. A domain's `(On ?o ?s)` serves only goals that say
+    On: a problem without one plans with LM-cut, which any axiom would rule out."""
+    def atoms(f: Formula) -> set[str]:
+        return {x.predicate for x in subformulas(f) if isinstance(x, Atom)}
+
+    heads = {ax.head.predicate for ax in domain.axioms}
+    if not heads:
+        return domain
+    wanted = atoms(goal)
+    for a in domain.actions:
+        wanted |= atoms(a.precondition)
+        for e in subeffects(a.effects):
+            if isinstance(e, When):
+                wanted |= atoms(e.condition)
+    kept: set[str] = set()
+    frontier = wanted & heads
+    while frontier:
+        pred = frontier.pop()
+        kept.add(pred)
+        for ax in domain.axioms:
+            if ax.head.predicate == pred:
+                frontier |= (atoms(ax.body) & heads) - kept
+    if kept == heads:
+        return domain
+    return replace(domain, axioms=tuple(ax for ax in domain.axioms if ax.head.predicate in kept))
 
 
 def needs_blind(domain: Domain) -> bool:

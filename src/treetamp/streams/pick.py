@@ -20,10 +20,10 @@ from treetamp.world.floor import plan_base_path
 from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
 from treetamp.world.sim import World, base_matrix, pose_matrix
 from treetamp.world.types import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
-                                  StreamFailure, angle_diff, base_distance, joint_distance)
+                                  Placement, StreamFailure, angle_diff, base_distance, joint_distance)
 
 __all__ = ["DIRECTIONS", "ArmConf", "ArmTraj", "BaseConf", "BaseTraj", "Direction", "Grasp",
-           "PickStreams", "StreamFailure"]
+           "PickStreams", "Placement", "StreamFailure", "body_of"]
 
 POS_TOL = 0.005                      # m: the grasp pose must be reached this closely
 ROT_TOL = math.radians(2.0)
@@ -35,6 +35,7 @@ YAW_SPREAD = 0.35                    # rad: base yaw around "facing the target"
 BASE_RES = np.array([0.02, 0.02, 0.05])
 ARM_RES = np.full(7, 0.05)
 IK_RESTARTS = 12
+LIFT = 0.05                          # m: a box is set down from this high, and lifted as much
 
 
 def _stream(name: str):
@@ -51,6 +52,17 @@ def _stream(name: str):
                 self.world.sync()
         return inner
     return wrap
+
+
+def body_of(hit: str) -> str:
+    """The body a collision text names: "box1 (panda_hand)" -> "box1"."""
+    if hit.startswith("pre-grasp: "):
+        hit = hit[len("pre-grasp: "):]
+    return hit.split(" ", 1)[0] if hit else ""
+
+
+def _hit(stream: str, reason: str, detail: str, hit: str) -> StreamFailure:
+    return StreamFailure(stream, reason, detail, body_of(hit))
 
 
 def _base_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -74,9 +86,25 @@ class PickStreams:
             raise KeyError(f"{obj!r} is not a movable box")
         return self.world.sizes[obj]
 
-    def grasp_matrix(self, obj: str, grasp: Grasp) -> np.ndarray:
-        """World pose of the tool point at the grasp."""
-        return self.world.object_matrix(obj) @ pose_matrix(*grasp.pose)
+    def object_matrix(self, obj: str, pose=None) -> np.ndarray:
+        """Where the box is for this stream: at a Placement while it is carried there, else
+        where it stands now (at this node of the plan: earlier moves included)."""
+        if isinstance(pose, Placement) and self.world.held is not None and self.world.held[0] == obj:
+            m = base_matrix((pose.x, pose.y, pose.yaw))
+            m[2, 3] = pose.z
+            return m
+        return self.world.object_matrix(obj)
+
+    def grasp_matrix(self, obj: str, grasp: Grasp, pose=None) -> np.ndarray:
+        """World pose of the tool point at the grasp (of the box at `pose`, see object_matrix)."""
+        return self.object_matrix(obj, pose) @ pose_matrix(*grasp.pose)
+
+    def placing(self, obj: str) -> bool:
+        return self.world.held is not None and self.world.held[0] == obj
+
+    def fingers(self) -> float:
+        """The finger opening to check the arm with: closed on a held box, else open."""
+        return self.world.fingers if self.world.held is not None else R.FINGER_OPEN
 
     @staticmethod
     def pregrasp_matrix(tcp: np.ndarray, approach: float) -> np.ndarray:
@@ -115,21 +143,21 @@ class PickStreams:
             tcp = self.grasp_matrix(obj, g)
             hit = self.cc.gripper_check(tcp, ignore=(obj,))
             if hit:
-                failure = StreamFailure("sample-grasp", "grasp-infeasible", f"hand at the {d} grasp of {obj} hits {hit}")
+                failure = _hit("sample-grasp", "grasp-infeasible", f"hand at the {d} grasp of {obj} hits {hit}", hit)
                 continue
             hit = self.cc.gripper_check(self.pregrasp_matrix(tcp, g.approach))
             if hit:
-                failure = StreamFailure("sample-grasp", "grasp-infeasible",
-                                        f"hand at the {d} pre-grasp of {obj} hits {hit}")
+                failure = _hit("sample-grasp", "grasp-infeasible",
+                               f"hand at the {d} pre-grasp of {obj} hits {hit}", hit)
                 continue
             return g
         return failure
 
     # ------------------------------------------------------------ sample-base-position
-    def ring(self, obj: str, grasp: Grasp) -> tuple[float, float, float, float] | None:
+    def ring(self, obj: str, grasp: Grasp, pose=None) -> tuple[float, float, float, float] | None:
         """(r_min, r_max, centre angle, angle spread) of shoulder positions around the tool
         point at the grasp, or None when no base height lets the arm reach it."""
-        tcp = self.grasp_matrix(obj, grasp)
+        tcp = self.grasp_matrix(obj, grasp, pose)
         dz = tcp[2, 3] - R.SHOULDER_Z
         if abs(dz) >= REACH:
             return None
@@ -141,15 +169,15 @@ class PickStreams:
         n = -tcp[:3, 2]                          # horizontal face normal in the world
         return RING_MIN, r_max, math.atan2(n[1], n[0]), SIDE_SPREAD
 
-    def base_from_seed(self, obj: str, grasp: Grasp, seed) -> BaseConf | None:
-        ring = self.ring(obj, grasp)
+    def base_from_seed(self, obj: str, grasp: Grasp, seed, pose=None) -> BaseConf | None:
+        ring = self.ring(obj, grasp, pose)
         if ring is None:
             return None
         s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
         r_min, r_max, centre, spread = ring
         r = r_min + s[0] * (r_max - r_min)
         theta = centre + (2 * s[1] - 1) * spread
-        tcp = self.grasp_matrix(obj, grasp)
+        tcp = self.grasp_matrix(obj, grasp, pose)
         sx, sy = tcp[0, 3] + r * math.cos(theta), tcp[1, 3] + r * math.sin(theta)
         yaw = _wrap(theta + math.pi + (2 * s[2] - 1) * YAW_SPREAD)   # the arm faces the target
         mx, my = R.MOUNT_XY
@@ -158,16 +186,19 @@ class PickStreams:
         return BaseConf(round(x, 6), round(y, 6), round(yaw, 6))
 
     @_stream("sample-base-position")
-    def base_position(self, obj: str, grasp: Grasp, seed) -> BaseConf | StreamFailure:
+    def base_position(self, obj: str, grasp: Grasp, seed, pose=None) -> BaseConf | StreamFailure:
         """Map a seed in [0,1]^3 to (radius, angle, yaw) in the reachable ring; reject collisions."""
-        q = self.base_from_seed(obj, grasp, seed)
+        q = self.base_from_seed(obj, grasp, seed, pose)
         if q is None:
             return StreamFailure("sample-base-position", "out-of-reach",
                                  f"tool point of {grasp} is out of the arm's height range")
-        hit = self.cc.base_check(q.as_tuple())
+        hit = self.base_hit(q)
         if hit:
-            return StreamFailure("sample-base-position", "base-collision", f"base at {q} hits {hit}")
+            return _hit("sample-base-position", "base-collision", f"base at {q} hits {hit}", hit)
         return q
+
+    def base_hit(self, q: BaseConf) -> str | None:
+        return self.cc.base_check(q.as_tuple())
 
     # ------------------------------------------------------------ plan-free-motion
     def _scene_bounds(self, *confs: BaseConf) -> tuple[np.ndarray, np.ndarray]:
@@ -187,11 +218,15 @@ class PickStreams:
         """Base path on the floor with the arm as it is (tucked): straight if free, else the
         exact planar path (world/planar.py), either checked once in the simulator point by
         point; RRT-Connect where the plane has no answer or the simulator disagrees."""
-        arm = self.world.arm
+        return self.base_path(q_from, q_to, self.world.arm, rng)
+
+    def base_path(self, q_from: BaseConf, q_to: BaseConf, arm, rng: np.random.Generator
+                  ) -> BaseTraj | StreamFailure:
+        """plan-free-motion's path with the arm (and what it holds) at `arm`."""
         for label, q in (("start", q_from), ("goal", q_to)):
             hit = self.cc.check(q.as_tuple(), arm, self_check=False)
             if hit:
-                return StreamFailure("plan-free-motion", "base-collision", f"{label} {q} hits {hit}")
+                return _hit("plan-free-motion", "base-collision", f"{label} {q} hits {hit}", hit)
         a, b = np.array(q_from.as_tuple()), np.array(q_to.as_tuple())
         free = lambda c: self.cc.check(tuple(c), arm, self_check=False) is None   # noqa: E731
         path = plan_base_path(self.world, a, b, arm, free, _base_diff, BASE_RES)
@@ -217,15 +252,23 @@ class PickStreams:
         return pos <= POS_TOL and math.acos(max(-1.0, min(1.0, cos))) <= ROT_TOL
 
     @_stream("inverse-kinematics")
-    def inverse_kinematics(self, obj: str, grasp: Grasp, q: BaseConf, rng: np.random.Generator
-                           ) -> ArmConf | StreamFailure:
+    def inverse_kinematics(self, obj: str, grasp: Grasp, q: BaseConf, rng: np.random.Generator,
+                           pose=None) -> ArmConf | StreamFailure:
         """Grasp and pre-grasp joints: within limits, pose verified, collision-free (the target
-        is ignored at the grasp and along the approach), and a free straight approach."""
+        is ignored at the grasp and along the approach), and a free straight approach.
+
+        Placing (the box in the hand, `pose` its Placement): the joints that set the box down
+        there, and a "pre-grasp" LIFT above them, the held box checked at both and between."""
         w = self.world
         w.counters.ik_calls += 1
         base = q.as_tuple()
-        tcp = self.grasp_matrix(obj, grasp)
-        pre = self.pregrasp_matrix(tcp, grasp.approach)
+        tcp = self.grasp_matrix(obj, grasp, pose)
+        if self.placing(obj):
+            pre = tcp.copy()
+            pre[2, 3] += LIFT
+        else:
+            pre = self.pregrasp_matrix(tcp, grasp.approach)
+        fingers = self.fingers()
         sx, sy = self.shoulder_xy(base)
         dist = math.dist((sx, sy, R.SHOULDER_Z), tuple(tcp[:3, 3]))
         if dist > MAX_REACH:
@@ -243,7 +286,7 @@ class PickStreams:
                 if res is None:
                     continue
                 solved += 1
-                hit = self.cc.check(base, res.q, ignore=(obj,), fingers=R.FINGER_OPEN)
+                hit = self.cc.check(base, res.q, ignore=(obj,), fingers=fingers)
                 if hit is None and not self._verify(tcp):
                     hit = "pose check (pybullet FK disagrees)"
                 if hit:
@@ -253,11 +296,11 @@ class PickStreams:
                 if pre_res is None:
                     hits["no pre-grasp near the grasp"] = hits.get("no pre-grasp near the grasp", 0) + 1
                     continue
-                hit = self.cc.check(base, pre_res.q, fingers=R.FINGER_OPEN)
+                hit = self.cc.check(base, pre_res.q, fingers=fingers)
                 if hit is None and not self._verify(pre):
                     hit = "pre-grasp pose check"
                 if hit is None:
-                    free = lambda c: self.cc.check(base, tuple(c), ignore=(obj,), fingers=R.FINGER_OPEN) is None  # noqa: E731
+                    free = lambda c: self.cc.check(base, tuple(c), ignore=(obj,), fingers=fingers) is None  # noqa: E731
                     if not edge_free(np.array(pre_res.q), np.array(res.q), free, plain_diff, ARM_RES):
                         hit = "approach path"
                 if hit:
@@ -270,8 +313,8 @@ class PickStreams:
             return StreamFailure("inverse-kinematics", "ik-unreachable",
                                  f"no joint solution for {grasp} from {q} ({IK_RESTARTS + 2} starts)")
         worst = max(hits, key=hits.get)
-        return StreamFailure("inverse-kinematics", "collision", f"{solved} solution(s), all in collision; "
-                             f"most often with {worst}")
+        return _hit("inverse-kinematics", "collision", f"{solved} solution(s), all in collision; "
+                    f"most often with {worst}", worst)
 
     # ------------------------------------------------------------ arm motion
     @_stream("plan-arm-motion")
@@ -279,14 +322,19 @@ class PickStreams:
                         ) -> ArmTraj | StreamFailure:
         """Current arm -> pre-grasp (straight if free, else through a lifted or the ready
         posture, else RRT-Connect) -> grasp (straight)."""
-        base = q.as_tuple()
-        start = np.array(self.world.arm)
+        return self.arm_path(q.as_tuple(), self.world.arm, arm_conf, rng)
+
+    def arm_path(self, base, start, arm_conf: ArmConf, rng: np.random.Generator,
+                 fingers: float | None = None) -> ArmTraj | StreamFailure:
+        """plan-arm-motion's path from `start` (the held box, if any, checked along it)."""
+        start = np.array(start)
         pre, goal = np.array(arm_conf.pregrasp), np.array(arm_conf.joints)
         lo, hi = np.array(self.world.model.lower), np.array(self.world.model.upper)
-        free = lambda c: self.cc.check(base, tuple(c), fingers=R.FINGER_OPEN) is None   # noqa: E731
-        hit = self.cc.check(base, tuple(start), fingers=R.FINGER_OPEN)
+        fingers = self.fingers() if fingers is None else fingers
+        free = lambda c: self.cc.check(base, tuple(c), fingers=fingers) is None   # noqa: E731
+        hit = self.cc.check(base, tuple(start), fingers=fingers)
         if hit:
-            return StreamFailure("plan-arm-motion", "collision", f"start configuration hits {hit}")
+            return _hit("plan-arm-motion", "collision", f"start configuration hits {hit}", hit)
         # From the tucked arm the straight line to a pre-grasp failed in 27 of 32 generated
         # queries (the folded links sweep through the base or the table edge;
         # benchmarks/bench_motion.py); lifting the arm over the base first at its current

@@ -9,6 +9,7 @@ engine kind (engine/kinds.py) over PickStreams:
 | sample-grasp           | Function, deterministic      | a fixed grasp per direction                |
 | sample-base-position   | Sampler(dim=3)               | a continuous decision: the policy's seed -> a base |
 | plan-free-motion       | Function(rng, no memo)       | reads the world (what the hand holds)      |
+| sample-place-pose      | Sampler(dim=3)               | a continuous decision: seed -> a free stable pose |
 | inverse-kinematics     | Function(rng, no memo)       | randomised restarts; retried by the tree   |
 | move-free-arm          | Function(rng, no memo)       | RRT-Connect when the direct path is blocked |
 
@@ -27,9 +28,13 @@ from treetamp.world.types import DIRECTIONS, StreamFailure, base_distance
 
 
 def _out(value: Any):
-    """A stream's value as engine outputs, a StreamFailure as the engine's Failed."""
+    """A stream's value as engine outputs, a StreamFailure as the engine's Failed. A box in
+    the way is named with its initial pose's object, as scene_problem_text names it: the
+    engine's blame (search/expand.py) then asks for skeletons that move it first."""
     if isinstance(value, StreamFailure):
-        return Failed(value.reason, value.detail)
+        body = value.body
+        culprits = (body, f"p-{body}") if body else ()
+        return Failed(value.reason, value.detail, culprits=culprits)
     return (value,)
 
 
@@ -44,19 +49,17 @@ def pick_stream_map(streams) -> dict[str, Any]:
                                          map=lambda o, d: _out(s.grasp_direction(o, d)), memo=True),
         "sample-grasp": Function(lambda o, d: _out(s.grasp(o, d)), memo=False, deterministic=True),
         "sample-base-position": Sampler(
-            lambda o, p, d, g, seed: _out(s.base_position(o, g, np.asarray(seed, dtype=float))), dim=3),
+            lambda o, p, d, g, seed: _out(s.base_position(o, g, np.asarray(seed, dtype=float), p)), dim=3),
         "plan-free-motion": Function(lambda q1, q2, rng: _out(s.plan_free_motion(q1, q2, rng)),
                                      rng=True, memo=False, cost=_length),
         "inverse-kinematics": Function(
-            lambda o, p, g, q, rng, fluents=(): _out(s.inverse_kinematics(o, g, q, rng)),
+            lambda o, p, g, q, rng, fluents=(): _out(s.inverse_kinematics(o, g, q, rng, p)),
             rng=True, memo=False, fluents=True),
         "move-free-arm": Function(
             lambda o, p, g, q, a, rng, fluents=(): _out(s.plan_arm_motion(q, a, rng)),
             rng=True, memo=False, fluents=True, cost=_length),
-        # Placements are the rearrangement issue's: without (Placeable ...) facts in the
-        # problem this stream has no instance, so it is never called.
-        "sample-place-pose": Function(
-            lambda o, surface: Failed("unsupported", "placing is not implemented yet"), memo=False),
+        "sample-place-pose": Sampler(
+            lambda o, surface, seed: _out(s.placement(o, surface, np.asarray(seed, dtype=float))), dim=3),
         "dist": base_distance,
     }
 
@@ -64,13 +67,27 @@ def pick_stream_map(streams) -> dict[str, Any]:
 def pick_actions(world) -> dict[str, Any]:
     """Action name -> its update of the World (arguments as the plan binds them)."""
     def move(q1, q2, traj):
+        if getattr(traj, "stow", None) is not None:
+            world.apply_arm(traj.stow.path[-1])
         world.apply_base(q2)
 
+    def stale(traj) -> Failed | None:
+        # A motion is planned from the arm as it was at its node; bound again in another
+        # state (a skeleton reusing its fact) it would start somewhere the arm is not.
+        start = getattr(traj, "path", None)
+        if start and max(abs(a - b) for a, b in zip(start[0], world.arm)) > 1e-6:
+            return Failed("stale-motion", "the arm motion starts where the arm is not")
+        return None
+
     def pick(obj, pose, grasp, q, arm, traj):
+        if (why := stale(traj)) is not None:
+            return why
         world.apply_arm(arm)
         world.attach(obj, grasp)
 
     def place(obj, pose, grasp, q, arm, traj):
+        if (why := stale(traj)) is not None:
+            return why
         world.apply_arm(arm)
         world.detach(obj)
 

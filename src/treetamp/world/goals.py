@@ -128,6 +128,23 @@ def on_problem(spec, box: str, x: float, y: float, z_bottom: float, yaw: float, 
     return None
 
 
+def resting_problem(spec, box: str, x: float, y: float, z_bottom: float) -> str | None:
+    """Why the box does not stand on a table top (floating, sunk, or over no table)."""
+    for t in spec.tables:
+        if abs(x - t.center[0]) <= t.size[0] / 2 and abs(y - t.center[1]) <= t.size[1] / 2:
+            top = t.size[2]
+            break
+    else:
+        return None if abs(z_bottom) <= Z_TOL else f"{box} is over no table"
+    support = spec.box(box).on
+    if support not in {t.name for t in spec.tables} and support != "floor":
+        return None                  # it stands on an obstacle (a shelf), as the scene put it
+    if abs(z_bottom - top) > Z_TOL:
+        what = "floats" if z_bottom > top else "is sunk"
+        return f"{box} {what} {abs(z_bottom - top) * 1000:.0f} mm {'above' if z_bottom > top else 'into'} its table"
+    return None
+
+
 def world_box_pose(world, box: str) -> tuple[float, float, float, float]:
     """(x, y, bottom z, yaw) of a box as it stands in a World."""
     m = world.object_matrix(box)
@@ -157,6 +174,9 @@ def final_problems(spec, world) -> list[str]:
         if b.name == held:
             continue
         x, y, z0, yaw = world_box_pose(world, b.name)
+        why = resting_problem(spec, b.name, x, y, z0)
+        if why:
+            out.append(f"at the end {why}")
         solids.append(Solid(b.name, x, y, yaw, b.size[0] / 2, b.size[1] / 2, z0, z0 + b.size[2]))
     for i, a in enumerate(solids):
         for b in solids[i + 1:]:

@@ -29,6 +29,7 @@ from treetamp.world.scenario import SceneSpec
 from treetamp.world.types import ArmConf, BaseConf, Grasp
 
 FLOOR_THICKNESS = 0.05
+RELEASE_GAP = 0.008     # m per finger beyond the box when the hand lets go
 COLOURS = {"table": (0.6, 0.45, 0.3, 1), "obstacle": (0.45, 0.45, 0.5, 1),
            "box": (0.2, 0.5, 0.85, 1), "target": (0.9, 0.3, 0.2, 1), "floor": (0.85, 0.85, 0.85, 1)}
 
@@ -55,6 +56,7 @@ class _Snapshot:
     fingers: float
     held: tuple[str, Grasp] | None
     boxes: tuple[tuple[str, tuple[float, float, float, float]], ...]
+    released: str | None = None
 
 
 def pose_matrix(pos, quat) -> np.ndarray:
@@ -120,6 +122,8 @@ class World(BulletClient):
         self.arm: tuple[float, ...] = R.TUCKED
         self.fingers = R.FINGER_OPEN
         self.held: tuple[str, Grasp] | None = None
+        # The box just set down, still between the open fingers until the arm leaves it.
+        self.released: str | None = None
         self.box_poses: dict[str, tuple[float, float, float, float]] = {
             b.name: (b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2]) for b in spec.boxes}
         self.sync()
@@ -224,6 +228,7 @@ class World(BulletClient):
         if self.kinds.get(obj) != "box":
             raise ValueError(f"cannot attach {obj!r}: not a movable box")
         self.held = (obj, grasp)
+        self.released = None
         self.fingers = max(0.0, min(R.FINGER_OPEN, grasp.width / 2))
         self.sync()
 
@@ -233,8 +238,11 @@ class World(BulletClient):
         m = self.tcp_matrix(self.base, self.arm) @ np.linalg.inv(pose_matrix(*self.held[1].pose))
         yaw = math.atan2(m[1, 0], m[0, 0])
         self.box_poses[obj] = (float(m[0, 3]), float(m[1, 3]), float(m[2, 3]), yaw)
+        # The fingers open just enough to let go: wide open they could touch a neighbour
+        # in a tightly packed region.
+        self.fingers = min(R.FINGER_OPEN, self.held[1].width / 2 + RELEASE_GAP)
         self.held = None
-        self.fingers = R.FINGER_OPEN
+        self.released = obj
         self.sync()
 
     # ------------------------------------------------------------ state tokens
@@ -242,12 +250,13 @@ class World(BulletClient):
         token = self._next_token
         self._next_token += 1
         self._snapshots[token] = _Snapshot(self.base, self.arm, self.fingers, self.held,
-                                           tuple(self.box_poses.items()))
+                                           tuple(self.box_poses.items()), self.released)
         return token
 
     def restore(self, token: int) -> None:
         s = self._snapshots[token]
         self.base, self.arm, self.fingers, self.held = s.base, s.arm, s.fingers, s.held
+        self.released = s.released
         self.box_poses = dict(s.boxes)
         self.sync()
 

@@ -73,9 +73,28 @@ class ArmConf:
 
 
 @dataclass(frozen=True)
+class Placement:
+    """A box's resting pose on a surface (a table or a region): centre (x, y, z), yaw."""
+
+    obj: str
+    surface: str
+    x: float
+    y: float
+    z: float
+    yaw: float
+
+    def __str__(self) -> str:
+        return f"place({self.obj},{self.surface},{self.x:.3f},{self.y:.3f})"
+
+
+@dataclass(frozen=True)
 class BaseTraj:
+    """A base path; `stow` is the arm motion made first, at the start base, to take the arm
+    (and the box it holds) from a grasp or a placement to a posture to drive with."""
+
     waypoints: tuple[BaseConf, ...]
     length: float
+    stow: "ArmTraj | None" = None
 
 
 @dataclass(frozen=True)
@@ -93,6 +112,7 @@ class StreamFailure:
     stream: str
     reason: str
     detail: str = ""
+    body: str = ""                # the body in the way, when a collision stopped the stream
 
 
 def angle_diff(a: float, b: float) -> float:

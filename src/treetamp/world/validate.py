@@ -1,14 +1,16 @@
 """Replay a plan in a freshly loaded scene and check it densely (DESIGN §9 `validated`).
 
 Segments, in order: BaseTraj (the base drives with the arm as it is), ArmTraj (the
-arm moves at the current base), ("attach", obj, Grasp). Every edge is interpolated at
+arm moves at the current base), ("attach", obj, Grasp), ("detach", obj) (the hand lets
+the box go where it is: it stays there). Every edge is interpolated at
 2 cm / 0.05 rad and checked for collisions (robot, held box) and joint limits; each
 segment must start where the robot is; at an attach the tool point must be at the
 grasp within 5 mm / 2 deg; at the end every goal fact must hold (world/goals.py:
 `(Holding B)` in the hand, `(On B S)` resting inside S) and no two boxes interpenetrate.
 
 The box about to be grasped may be touched during the arm motion that ends at its
-grasp (the fingers close around it); everything else counts.
+grasp (the fingers close around it), and a box just let go during the first edge of the
+next arm motion (the hand backing out of it); everything else counts.
 """
 from __future__ import annotations
 
@@ -70,6 +72,7 @@ def _replay(world: World, spec: SceneSpec, segments) -> ValidationReport:
     cc = CollisionChecker(world, margin=0.0)        # real contact only: planning kept a margin
     problems: list[str] = []
     lo, hi = np.array(world.model.lower), np.array(world.model.upper)
+    released: str | None = None
     for i, seg in enumerate(segments):
         where = f"segment {i}"
         if isinstance(seg, BaseTraj):
@@ -100,13 +103,14 @@ def _replay(world: World, spec: SceneSpec, segments) -> ValidationReport:
                 problems.append(f"{where}: arm path does not start at the current arm configuration")
             ignore = tuple(t for t in (_next_target(segments, i),) if t)
             bad = False
-            for a, b in zip(pts, pts[1:]):
+            for e, (a, b) in enumerate(zip(pts, pts[1:])):
+                edge_ignore = ignore + ((released,) if released and e == 0 else ())
                 for q in [a] + interpolate(a, b, plain_diff, ARM_RES):
                     if np.any(q < lo - 1e-6) or np.any(q > hi + 1e-6):
                         problems.append(f"{where}: joint limits violated at {np.round(q, 3).tolist()}")
                         bad = True
                         break
-                    hit = cc.check(world.base, tuple(q), ignore=ignore)
+                    hit = cc.check(world.base, tuple(q), ignore=edge_ignore)
                     if hit:
                         problems.append(f"{where}: arm hits {hit} at {np.round(q, 3).tolist()}")
                         bad = True
@@ -114,6 +118,7 @@ def _replay(world: World, spec: SceneSpec, segments) -> ValidationReport:
                 if bad:
                     break
             world.apply_arm(tuple(float(v) for v in pts[-1]))
+            released = None
         elif isinstance(seg, tuple) and len(seg) == 3 and seg[0] == "attach":
             _, obj, grasp = seg
             if not isinstance(grasp, Grasp) or world.kinds.get(obj) != "box":
@@ -131,6 +136,13 @@ def _replay(world: World, spec: SceneSpec, segments) -> ValidationReport:
                 problems.append(f"{where}: grasp of {obj} missed by {pos * 1000:.1f} mm, "
                                 f"{math.degrees(rot):.1f} deg")
             world.attach(obj, grasp)
+        elif isinstance(seg, tuple) and len(seg) == 2 and seg[0] == "detach":
+            if world.held is None or world.held[0] != seg[1]:
+                problems.append(f"{where}: detach {seg[1]} while holding "
+                                f"{world.held[0] if world.held else 'nothing'}")
+                continue
+            world.detach(seg[1])
+            released = seg[1]
         else:
             problems.append(f"{where}: unknown segment {type(seg).__name__}")
     problems += final_problems(spec, world)

@@ -1,0 +1,200 @@
+"""Streams with a box in the hand (DESIGN §11): placements, and taking the arm out of a grasp.
+
+PlaceStreams extends the pick streams; everything they compute sees the world as it is at
+the node (boxes moved earlier on the branch included) and checks the held box with the arm.
+
+- `placement(o, s, seed)`: a seed in [0,1]^3 -> a stable pose of o on surface s (a table
+  top or a region): (x, y) inside s with the whole footprint, a yaw, the bottom on the
+  table. It must keep PLACE_GAP from every body but that table, where the boxes stand now.
+- A placement reuses the pick chain: base ring, IK and arm motion take the Placement as
+  the box's pose (PickStreams.object_matrix), and the pre-pose is LIFT above it.
+- Stowing: a pick leaves the arm at the grasp, a place at the placement. Before the base
+  drives or the arm goes for another grasp, the arm leaves: holding a box, lift it LIFT
+  straight up, then to a carry posture (the box over the base, checked against the robot);
+  after a place, back the hand out along its approach, then to the tucked posture.
+  plan-free-motion returns that motion as BaseTraj.stow; plan-arm-motion as its prefix.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+
+from treetamp.streams.grasps import APPROACH
+from treetamp.streams.pick import LIFT, PickStreams, _hit, _stream
+from treetamp.world import robot as R
+from treetamp.world.collision import PROBE_PARK
+from treetamp.world.goals import surface_rect
+from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
+from treetamp.world.types import ArmConf, ArmTraj, BaseConf, BaseTraj, Placement, StreamFailure, joint_distance
+
+PLACE_GAP = 0.01          # m a placed box keeps from every other body
+ARM_RES = np.full(7, 0.05)
+# Postures to drive with a box in the hand, tried in order: the arm folded up over the
+# base, the hand in front of the shoulder at about table height (checked, never assumed).
+CARRY = (
+    (0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785),
+    (0.0, -0.6, 0.0, -2.4, 0.0, 1.8, 0.785),
+    (0.0, 0.0, 0.0, -2.0, 0.0, 2.0, 0.785),
+    R.READY,
+)
+STOWED = frozenset((R.TUCKED,) + CARRY)
+
+
+class PlaceStreams(PickStreams):
+    # ------------------------------------------------------------ sample-place-pose
+    @_stream("sample-place-pose")
+    def placement(self, obj: str, surface: str, seed) -> Placement | StreamFailure:
+        w = self.world
+        sx, sy, sz = self._obj_size(obj)
+        try:
+            table, (x0, y0, x1, y1) = surface_rect(w.spec, surface)
+        except KeyError:
+            return StreamFailure("sample-place-pose", "unknown-surface", f"no table or region {surface!r}")
+        s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
+        yaw = (2 * s[2] - 1) * math.pi
+        c, n = abs(math.cos(yaw)), abs(math.sin(yaw))
+        ex, ey = (c * sx + n * sy) / 2, (n * sx + c * sy) / 2
+        if x1 - x0 < 2 * ex or y1 - y0 < 2 * ey:
+            return StreamFailure("sample-place-pose", "no-room", f"{obj} at yaw {yaw:.2f} is wider than {surface}")
+        x = x0 + ex + s[0] * (x1 - x0 - 2 * ex)
+        y = y0 + ey + s[1] * (y1 - y0 - 2 * ey)
+        z = w.spec.support_top(table) + sz / 2
+        pose = Placement(obj, surface, round(float(x), 5), round(float(y), 5), round(float(z), 5),
+                         round(float(yaw), 5))
+        hit = self._placement_hit(obj, pose, table)
+        if hit:
+            return _hit("sample-place-pose", "occupied", f"{obj} on {surface} at ({x:.3f}, {y:.3f}) "
+                        f"comes within {PLACE_GAP * 100:.0f} cm of {hit}", hit)
+        return pose
+
+    def _placement_hit(self, obj: str, pose: Placement, table: str) -> str | None:
+        """The first body within PLACE_GAP of the box at `pose` (its table excepted)."""
+        w, cid = self.world, self.world.cid
+        body = w.bodies[obj]
+        p.resetBasePositionAndOrientation(body, (pose.x, pose.y, pose.z),
+                                          p.getQuaternionFromEuler((0, 0, pose.yaw)), physicsClientId=cid)
+        lo, hi = p.getAABB(body, physicsClientId=cid)
+        pad = PLACE_GAP
+        near = {b for b, _ in (p.getOverlappingObjects([v - pad for v in lo], [v + pad for v in hi],
+                                                       physicsClientId=cid) or ())}
+        for name, other in w.bodies.items():
+            if other not in near or name in (obj, table, "floor"):
+                continue
+            if p.getClosestPoints(body, other, PLACE_GAP, physicsClientId=cid):
+                return name
+        robot = w.robot
+        if robot in near and p.getClosestPoints(body, robot, 0.0, physicsClientId=cid):
+            return "robot"
+        return None
+
+    def base_hit(self, q: BaseConf) -> str | None:
+        """The base alone, arm tucked: with a box in the hand the posture it arrives in is the
+        stow's choice, checked with the box along the whole base path (plan-free-motion)."""
+        w = self.world
+        if w.held is None:
+            return super().base_hit(q)
+        held = w.held
+        w.held = None
+        p.resetBasePositionAndOrientation(w.bodies[held[0]], PROBE_PARK, (0, 0, 0, 1), physicsClientId=w.cid)
+        try:
+            return super().base_hit(q)
+        finally:
+            w.held = held
+            w.sync()
+
+    # ------------------------------------------------------------ leaving a grasp
+    def stow(self, base, rng: np.random.Generator) -> ArmTraj | StreamFailure | None:
+        """The arm's way out of a grasp or a placement to a posture to drive or reach from;
+        None when it is in one already."""
+        w = self.world
+        start = tuple(w.arm)
+        if start in STOWED:
+            return None
+        holding = w.held is not None
+        fingers = w.fingers
+        tcp = w.tcp_matrix(base, start)
+        out = tcp.copy()
+        if holding:
+            out[2, 3] += LIFT
+        else:
+            back = np.eye(4)
+            back[2, 3] = -APPROACH
+            out = tcp @ back
+        ignore = (w.released,) if (w.released and not holding) else ()
+        first = self._straight_to(base, start, out, fingers, ignore)
+        if isinstance(first, str):
+            return _hit("plan-free-motion", "stow-failed",
+                        f"the arm cannot {'lift ' + w.held[0] if holding else 'back out'}: {first}", first)
+        free = lambda c: self.cc.check(base, tuple(c), fingers=fingers) is None   # noqa: E731
+        goals = CARRY if holding else (R.TUCKED,)
+        last = "no posture"
+        for goal in goals:
+            hit = self.cc.check(base, goal, fingers=fingers)
+            if hit:
+                last = f"posture {goals.index(goal)} hits {hit}"
+                continue
+            path = self._free_path(np.array(first), np.array(goal), free, rng)
+            if path is None:
+                last = "no path to the posture"
+                continue
+            full = [start] + [tuple(float(v) for v in c) for c in path]
+            return ArmTraj(tuple(full), sum(joint_distance(a, b) for a, b in zip(full, full[1:])))
+        return StreamFailure("plan-free-motion", "stow-failed", f"no way to a posture to drive with: {last}")
+
+    def _straight_to(self, base, start, target: np.ndarray, fingers: float, ignore) -> tuple | str:
+        """Joints reaching `target` from `start` along a free straight joint path, or why not."""
+        from treetamp.world.sim import base_matrix
+
+        local = np.linalg.inv(base_matrix(base)) @ target
+        res = self.world.ik.solve_once(local, start)
+        if res is None:
+            return "no joint solution"
+        hit = self.cc.check(base, res.q, fingers=fingers, ignore=ignore)
+        if hit:
+            return hit
+        free = lambda c: self.cc.check(base, tuple(c), fingers=fingers, ignore=ignore) is None   # noqa: E731
+        if not edge_free(np.array(start), np.array(res.q), free, plain_diff, ARM_RES):
+            return "the straight path"
+        return tuple(res.q)
+
+    def _free_path(self, a: np.ndarray, b: np.ndarray, free, rng) -> list | None:
+        if edge_free(a, b, free, plain_diff, ARM_RES):
+            return [a, b]
+        up = np.array([a[0], -0.3, 0.0, -2.0, 0.0, 1.8, 0.785])
+        path = via_path(a, b, (up, np.array(R.READY)), free, plain_diff, ARM_RES)
+        if path is not None:
+            return path
+        lo, hi = np.array(self.world.model.lower), np.array(self.world.model.upper)
+        path = rrt_connect(a, b, lambda: rng.uniform(lo, hi), free, plain_diff, ARM_RES,
+                           step_size=6.0, rng=rng, max_iterations=300)
+        return None if path is None else shortcut(path, free, plain_diff, ARM_RES, rng)
+
+    # ------------------------------------------------------------ the motions, stow first
+    @_stream("plan-free-motion")
+    def plan_free_motion(self, q_from: BaseConf, q_to: BaseConf, rng: np.random.Generator
+                         ) -> BaseTraj | StreamFailure:
+        stow = self.stow(q_from.as_tuple(), rng)
+        if isinstance(stow, StreamFailure):
+            return stow
+        arm = stow.path[-1] if stow is not None else self.world.arm
+        traj = self.base_path(q_from, q_to, arm, rng)
+        if isinstance(traj, StreamFailure) or stow is None:
+            return traj
+        return BaseTraj(traj.waypoints, traj.length + stow.length, stow)
+
+    @_stream("plan-arm-motion")
+    def plan_arm_motion(self, q: BaseConf, arm_conf: ArmConf, rng: np.random.Generator
+                        ) -> ArmTraj | StreamFailure:
+        base = q.as_tuple()
+        stow = self.stow(base, rng)
+        if isinstance(stow, StreamFailure):
+            return StreamFailure("plan-arm-motion", stow.reason, stow.detail, stow.body)
+        if stow is None:
+            return self.arm_path(base, self.world.arm, arm_conf, rng)
+        # Released box behind: the fingers may open again for the next grasp.
+        traj = self.arm_path(base, stow.path[-1], arm_conf, rng)
+        if isinstance(traj, StreamFailure):
+            return traj
+        return ArmTraj(stow.path + traj.path[1:], stow.length + traj.length)
