@@ -29,15 +29,22 @@ from treetamp.world.goals import surface_rect
 from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
 from treetamp.world.types import ArmConf, ArmTraj, BaseConf, BaseTraj, Placement, StreamFailure, joint_distance
 
-PLACE_GAP = 0.01          # m a placed box keeps from every other body
+PLACE_GAP = 0.01          # m a box set down in a region keeps from every other body
+PULL, RAISE = 0.15, 0.10  # m: after a lift or a back-out, the hand comes in and up so much
+ASIDE_GAP = 0.05          # m on a table top: room for the hand beside it, now and later
 ARM_RES = np.full(7, 0.05)
-# Postures to drive with a box in the hand, tried in order: the arm folded up over the
-# base, the hand in front of the shoulder at about table height (checked, never assumed).
+# Postures to drive with a box in the hand, tried in order: the hand raised over the base
+# so that the box hangs above every table (its bottom at 0.85-0.9 m) within 0.13-0.16 m of
+# the base's centre. Chosen from 840 postures on a grid (joints 1, 2, 4, 6) as those that
+# held all six grasps of a 6.5 x 6.5 x 18 cm box free of the robot and of a 0.6-0.9 m table
+# with a 30 cm wall, 0.33-0.40 m in front of the base, with the least reach; arm pointing
+# forward first (the nearest to a grasp), then folded back.
 CARRY = (
-    (0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785),
-    (0.0, -0.6, 0.0, -2.4, 0.0, 1.8, 0.785),
-    (0.0, 0.0, 0.0, -2.0, 0.0, 2.0, 0.785),
-    R.READY,
+    (0.0, -1.5, 0.0, -1.9, 0.0, 0.8, 0.785),
+    (0.0, -1.2, 0.0, -1.9, 0.0, 0.4, 0.785),
+    (2.9, -0.6, 0.0, -1.9, 0.0, 0.4, 0.785),
+    (2.9, -0.3, 0.0, -1.9, 0.0, 0.4, 0.785),
+    (2.9, -0.6, 0.0, -2.2, 0.0, 0.8, 0.785),
 )
 STOWED = frozenset((R.TUCKED,) + CARRY)
 
@@ -63,26 +70,27 @@ class PlaceStreams(PickStreams):
         z = w.spec.support_top(table) + sz / 2
         pose = Placement(obj, surface, round(float(x), 5), round(float(y), 5), round(float(z), 5),
                          round(float(yaw), 5))
-        hit = self._placement_hit(obj, pose, table)
+        gap = ASIDE_GAP if surface == table else PLACE_GAP
+        hit = self._placement_hit(obj, pose, table, gap)
         if hit:
             return _hit("sample-place-pose", "occupied", f"{obj} on {surface} at ({x:.3f}, {y:.3f}) "
-                        f"comes within {PLACE_GAP * 100:.0f} cm of {hit}", hit)
+                        f"comes within {gap * 100:.0f} cm of {hit}", hit)
         return pose
 
-    def _placement_hit(self, obj: str, pose: Placement, table: str) -> str | None:
-        """The first body within PLACE_GAP of the box at `pose` (its table excepted)."""
+    def _placement_hit(self, obj: str, pose: Placement, table: str, gap: float) -> str | None:
+        """The first body within `gap` of the box at `pose` (its table excepted)."""
         w, cid = self.world, self.world.cid
         body = w.bodies[obj]
         p.resetBasePositionAndOrientation(body, (pose.x, pose.y, pose.z),
                                           p.getQuaternionFromEuler((0, 0, pose.yaw)), physicsClientId=cid)
         lo, hi = p.getAABB(body, physicsClientId=cid)
-        pad = PLACE_GAP
+        pad = gap
         near = {b for b, _ in (p.getOverlappingObjects([v - pad for v in lo], [v + pad for v in hi],
                                                        physicsClientId=cid) or ())}
         for name, other in w.bodies.items():
             if other not in near or name in (obj, table, "floor"):
                 continue
-            if p.getClosestPoints(body, other, PLACE_GAP, physicsClientId=cid):
+            if p.getClosestPoints(body, other, gap, physicsClientId=cid):
                 return name
         robot = w.robot
         if robot in near and p.getClosestPoints(body, robot, 0.0, physicsClientId=cid):
@@ -115,40 +123,74 @@ class PlaceStreams(PickStreams):
         holding = w.held is not None
         fingers = w.fingers
         tcp = w.tcp_matrix(base, start)
-        out = tcp.copy()
-        if holding:
-            out[2, 3] += LIFT
-        else:
-            back = np.eye(4)
-            back[2, 3] = -APPROACH
-            out = tcp @ back
+        up = tcp.copy()
+        up[2, 3] += LIFT
+        back = np.eye(4)
+        back[2, 3] = -APPROACH
+        back = tcp @ back
+        # Out of a grasp: the box lifted, else slid back along the approach; out of a
+        # placement: the hand backed out the way it came, else raised off the box.
+        exits = (up, back) if holding else (back, up)
         ignore = (w.released,) if (w.released and not holding) else ()
-        first = self._straight_to(base, start, out, fingers, ignore)
-        if isinstance(first, str):
+        for out in exits:
+            first = self._straight_to(base, start, out, fingers, ignore)
+            if not isinstance(first, str):
+                break
+        else:
             return _hit("plan-free-motion", "stow-failed",
                         f"the arm cannot {'lift ' + w.held[0] if holding else 'back out'}: {first}", first)
+        via = [start, first]
+        # Then pull the hand in towards the shoulder and up, in a straight line, before the
+        # joint-space move: straight from the grasp, the joints swing the hand sideways into
+        # a pocket's walls (8 of 14 failed stows in rearrange-0-003 hit a wall at 5 %).
+        pulled = self._pull_in(base, first, fingers, ignore)
+        if pulled is not None:
+            via.append(pulled)
         free = lambda c: self.cc.check(base, tuple(c), fingers=fingers) is None   # noqa: E731
         goals = CARRY if holding else (R.TUCKED,)
-        last = "no posture"
+        last, body = "no posture", ""
         for goal in goals:
             hit = self.cc.check(base, goal, fingers=fingers)
             if hit:
-                last = f"posture {goals.index(goal)} hits {hit}"
+                last, body = f"posture {goals.index(goal)} hits {hit}", body or hit
                 continue
-            path = self._free_path(np.array(first), np.array(goal), free, rng)
+            path = self._free_path(np.array(via[-1]), np.array(goal), free, rng)
             if path is None:
                 last = "no path to the posture"
                 continue
-            full = [start] + [tuple(float(v) for v in c) for c in path]
+            full = [tuple(via[0])] + [tuple(float(v) for v in c) for c in via[1:-1]] + \
+                [tuple(float(v) for v in c) for c in path]
             return ArmTraj(tuple(full), sum(joint_distance(a, b) for a, b in zip(full, full[1:])))
-        return StreamFailure("plan-free-motion", "stow-failed", f"no way to a posture to drive with: {last}")
+        return _hit("plan-free-motion", "stow-failed", f"no way to a posture to drive with: {last}", body)
+
+    def _pull_in(self, base, arm, fingers: float, ignore) -> tuple | None:
+        w = self.world
+        tcp = w.tcp_matrix(base, arm)
+        sx, sy = self.shoulder_xy(base)
+        d = np.array([sx - tcp[0, 3], sy - tcp[1, 3]])
+        n = float(np.linalg.norm(d))
+        if n < 1e-6:
+            return None
+        target = tcp.copy()
+        target[:2, 3] += PULL * d / n if n > PULL else 0.0
+        target[2, 3] += RAISE
+        got = self._straight_to(base, arm, target, fingers, ignore)
+        return None if isinstance(got, str) else got
 
     def _straight_to(self, base, start, target: np.ndarray, fingers: float, ignore) -> tuple | str:
         """Joints reaching `target` from `start` along a free straight joint path, or why not."""
         from treetamp.world.sim import base_matrix
 
         local = np.linalg.inv(base_matrix(base)) @ target
-        res = self.world.ik.solve_once(local, start)
+        ik = self.world.ik
+        # From the start first (the nearest solution); a short descent can stall at a limit,
+        # then halfway first.
+        res = ik.solve_once(local, start)
+        if res is None:
+            mid = target.copy()
+            mid[:3, 3] = (target[:3, 3] + self.world.tcp_matrix(base, start)[:3, 3]) / 2
+            half = ik.solve_once(np.linalg.inv(base_matrix(base)) @ mid, start)
+            res = ik.solve_once(local, half.q) if half is not None else None
         if res is None:
             return "no joint solution"
         hit = self.cc.check(base, res.q, fingers=fingers, ignore=ignore)
@@ -168,7 +210,7 @@ class PlaceStreams(PickStreams):
             return path
         lo, hi = np.array(self.world.model.lower), np.array(self.world.model.upper)
         path = rrt_connect(a, b, lambda: rng.uniform(lo, hi), free, plain_diff, ARM_RES,
-                           step_size=6.0, rng=rng, max_iterations=300)
+                           step_size=6.0, rng=rng, max_iterations=150)
         return None if path is None else shortcut(path, free, plain_diff, ARM_RES, rng)
 
     # ------------------------------------------------------------ the motions, stow first
