@@ -146,6 +146,10 @@ class StreamMapRunner:
                                        deterministic=fixed), state, kind)
 
     # -- the world, when there is one ------------------------------------------------------
+    def enter(self, state) -> None:
+        """Put the world at a node's state (for a policy that looks at it)."""
+        self._restore(state)
+
     def _restore(self, state) -> None:
         if self.world is not None:
             self.world.restore(state[1])

@@ -31,7 +31,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from treetamp.heuristics import features as F
-from treetamp.heuristics.labels import tcp_in_target, to_target_frame
+from treetamp.heuristics.labels import tcp_in_target
+from treetamp.heuristics.scene_now import in_box_frame, placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
 from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
@@ -51,6 +52,7 @@ def default_models(folder: str | None = None) -> Models:
 
 class LearnedPolicy:
     name = "learned"
+    reads_world = True          # the search puts the world at the node before asking
 
     def __init__(self, world, streams, models: Models | None = None, threshold: float = DEFAULT_THRESHOLD,
                  candidates: int = DEFAULT_CANDIDATES, renderer: F.SceneRenderer | None = None,
@@ -68,37 +70,53 @@ class LearnedPolicy:
         self.threshold, self.candidates = threshold, candidates
         self._renderer = renderer
         self._memo = views
-        self._views: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._views: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
         self._cursors: dict[tuple, _Cursor] = {}
-        self._env: dict[str, Any] = {}
+        self._env: dict[tuple, Any] = {}
+        self._reach: dict[tuple, np.ndarray] = {}
+        self._scenes: dict[tuple, Any] = {}
         self._floor: np.ndarray | None = None     # the floor-standing rectangles, for straight_free
 
     # ------------------------------------------------------------ the view of a target
+    def scene(self, place=None):
+        """(key, SceneSpec) of the boxes where they stand now, at the node the search is at;
+        with `place` (a Placement of the held box), that box standing there. Nothing moved
+        and nothing held: the scene's own spec, so a session's memo of views still applies."""
+        w = self.world
+        held = w.held[0] if w.held is not None else None
+        key = (tuple(w.box_poses.values()), held, place)
+        got = self._scenes.get(key)
+        if got is None:
+            spec = scene_now(w, place)
+            got = self._scenes[key] = (key if spec is not w.spec else (), spec)
+        return got
+
     def view(self, obj: str):
-        """(images, scalars, direction probabilities (5,), embedding, reach features) of a box,
-        cached."""
-        v = self._views.get(obj)
+        """(images, scalars, direction probabilities (5,), embedding, reach features) of a box
+        in the scene as it stands now, cached."""
+        skey, spec = self.scene()
+        v = self._views.get((skey, obj))
         if v is not None:
             return v
-        key = (self.world.spec, obj, id(self.models))   # hashing a spec: only on a miss here
+        key = (spec, obj, id(self.models))   # hashing a spec: only on a miss here
         if self._memo is not None:
-            v = self._views[obj] = self._memo.get(key)
+            v = self._views[(skey, obj)] = self._memo.get(key)
         if v is None:
-            spec = self.world.spec
             renderer = self._renderer if self._renderer is not None else F.shared_renderer()
             renderer.show(spec)
             size = self.world.sizes[obj]
             bottom = spec.bottom(spec.box(obj))
             img = renderer.height_maps(obj)
             sc = F.target_scalars(size, bottom)
-            reach, grid = view_geometry(spec, obj, self._surroundings(obj), full=False)
+            reach, grid = view_geometry(spec, obj, self._surroundings(skey, spec, obj), full=False)
+            self._reach.setdefault((skey, obj), reach)
             summary = self.models.summary(grid[None], reach[None])
             # The hand probe (sample-grasp) is deterministic and cheap, and the search runs it
             # next anyway: directions it rules out are certain failures, not predictions.
             hand = np.array([[not isinstance(self.streams.grasp(obj, d), StreamFailure) for d in DIRECTIONS]])
             probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, hand)
-            v = self._views[obj] = (img, sc, probs[0], emb[0], reach)
+            v = self._views[(skey, obj)] = (img, sc, probs[0], emb[0], reach)
             if self._memo is not None:
                 self._memo[key] = v
         return v
@@ -110,11 +128,19 @@ class LearnedPolicy:
         """Nothing to free: the renderer is the caller's or the process's (kept for callers
         that close policies)."""
 
-    def _surroundings(self, obj: str):
-        env = self._env.get(obj)
+    def _surroundings(self, skey, spec, obj: str):
+        env = self._env.get((skey, obj))
         if env is None:
-            env = self._env[obj] = surroundings(self.world.spec, obj)
+            env = self._env[(skey, obj)] = surroundings(spec, obj)
         return env
+
+    def reach(self, skey, spec, obj: str) -> np.ndarray:
+        """The reach features of a box in a scene (view_geometry's, without rendering)."""
+        r = self._reach.get((skey, obj))
+        if r is None:
+            r = self._reach[(skey, obj)] = view_geometry(spec, obj, self._surroundings(skey, spec, obj),
+                                                          full=False)[0]
+        return r
 
     # ------------------------------------------------------------ the Policy protocol
     def propose(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
@@ -127,6 +153,8 @@ class LearnedPolicy:
             if best_p < self.threshold and len(tried) > 0:
                 return None                       # prune: the search defers, then asks fallback
             return best
+        if getattr(step, "stream", "") == "sample-place-pose":
+            return self._next_placement(step, decision, tried, rng)
         return self._next_base(step, decision, bindings, tried, rng)
 
     def fallback(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
@@ -152,10 +180,27 @@ class LearnedPolicy:
         grasp = _grasp(step, bindings)
         if grasp is None or self.world.kinds.get(obj) != "box" or decision.dim != 3:
             return rng.random(decision.dim)
-        key = (obj, grasp.direction, grasp.pose)
+        place = _placement(step, bindings, obj)
+        skey, _ = self.scene(place)
+        key = (skey, obj, grasp.direction, grasp.pose)
         ranked = self._ranked.get(key)
         if ranked is None:
-            ranked = self._ranked[key] = self.rank_bases(obj, grasp, rng)
+            ranked = self._ranked[key] = self.rank_bases(obj, grasp, rng, place)
+        s = self.first_untried(key, ranked, tried)
+        return s.copy() if s is not None else rng.random(3)
+
+    def _next_placement(self, step, decision, tried, rng) -> np.ndarray:
+        """Placement seeds, best first by PL.placement_scores (geometry of the scene now)."""
+        if decision.dim != 3 or len(step.inputs) < 2:
+            return rng.random(decision.dim)
+        obj, surface = str(step.inputs[0]), str(step.inputs[1])
+        skey, spec = self.scene()
+        key = ("place", skey, obj, surface)
+        ranked = self._ranked.get(key)
+        if ranked is None:
+            seeds = rng.random((self.candidates, 3))
+            score = placement_scores(spec, obj, self.world.sizes[obj], surface, seeds)
+            ranked = self._ranked[key] = [seeds[i] for i in np.argsort(-score, kind="stable")]
         s = self.first_untried(key, ranked, tried)
         return s.copy() if s is not None else rng.random(3)
 
@@ -177,19 +222,19 @@ class LearnedPolicy:
             cur.i += 1
         return ranked[cur.i] if cur.i < len(ranked) else None
 
-    def base_seeds_to_poses(self, obj: str, grasp, seeds: np.ndarray) -> np.ndarray | None:
+    def base_seeds_to_poses(self, obj: str, grasp, seeds: np.ndarray, place=None) -> np.ndarray | None:
         """streams.base_from_seed for many seeds at once: (n, 3) world (x, y, yaw), or None."""
         from treetamp.streams.pick import YAW_SPREAD
         from treetamp.world import robot as R
 
-        ring = self.streams.ring(obj, grasp)
+        ring = self.streams.ring(obj, grasp, place)
         if ring is None:
             return None
         s = np.clip(seeds, 0.0, 1.0)
         r_min, r_max, centre, spread = ring
         r = r_min + s[:, 0] * (r_max - r_min)
         theta = centre + (2 * s[:, 1] - 1) * spread
-        tcp = self.streams.grasp_matrix(obj, grasp)
+        tcp = self.streams.grasp_matrix(obj, grasp, place)
         sx, sy = tcp[0, 3] + r * np.cos(theta), tcp[1, 3] + r * np.sin(theta)
         yaw = theta + math.pi + (2 * s[:, 2] - 1) * YAW_SPREAD
         yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
@@ -198,18 +243,21 @@ class LearnedPolicy:
         y = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
         return np.stack([x, y, yaw], axis=1)
 
-    def score_bases(self, obj: str, grasp, seeds: np.ndarray) -> np.ndarray:
-        """Predicted probability that sample-base-position and IK succeed, per seed."""
-        poses = self.base_seeds_to_poses(obj, grasp, seeds)
+    def score_bases(self, obj: str, grasp, seeds: np.ndarray, place=None) -> np.ndarray:
+        """Predicted probability that sample-base-position and IK succeed, per seed: for a
+        placement, on the scene with the box standing where it is to be set down (the same
+        arm, grasp and surroundings as picking it up from there)."""
+        poses = self.base_seeds_to_poses(obj, grasp, seeds, place)
         if poses is None:
             return np.zeros(len(seeds))
-        env = self._surroundings(obj)
-        box = self.world.spec.box(obj)
+        skey, spec = self.scene(place)
+        env = self._surroundings(skey, spec, obj)
+        box = spec.box(obj)
         d = grasp.direction
-        feats = candidate_features(to_target_frame(self.world, obj, poses), tcp_in_target(self.world, obj, grasp),
-                                   self.world.spec.bottom(box), d, env, grasp_yaw(d, box.size))
+        feats = candidate_features(in_box_frame(box.pose, poses), tcp_in_target(self.world, obj, grasp),
+                                   spec.bottom(box), d, env, grasp_yaw(d, box.size))
         di = DIRECTIONS.index(d)
-        reach = self.view(obj)[4]
+        reach = self.reach(skey, spec, obj)
         return self.models.base_probs(di, base_inputs(feats, np.broadcast_to(reach[di], (len(feats), reach.shape[1]))))
 
     def straight_free(self, poses: np.ndarray) -> np.ndarray:
@@ -234,10 +282,10 @@ class LearnedPolicy:
         hit = overlaps(pts, rects)
         return ~np.bincount(owner, weights=hit, minlength=len(poses)).astype(bool)
 
-    def rank_bases(self, obj: str, grasp, rng: np.random.Generator) -> list[np.ndarray]:
+    def rank_bases(self, obj: str, grasp, rng: np.random.Generator, place=None) -> list[np.ndarray]:
         seeds = rng.random((self.candidates, 3))
-        score = self.score_bases(obj, grasp, seeds)
-        poses = self.base_seeds_to_poses(obj, grasp, seeds)
+        score = self.score_bases(obj, grasp, seeds, place)
+        poses = self.base_seeds_to_poses(obj, grasp, seeds, place)
         if poses is not None:
             score = score * np.where(self.straight_free(poses), 1.0, DETOUR_DISCOUNT)
         order = np.argsort(-score, kind="stable")
@@ -270,6 +318,17 @@ class _Cursor:
 def _object(step) -> str:
     inputs = getattr(step, "inputs", None) or getattr(step, "args", ())
     return str(inputs[0]) if inputs else ""
+
+
+def _placement(step, bindings, obj: str):
+    """The Placement a base is sampled for (the held box set down there), or None."""
+    from treetamp.world.types import Placement
+
+    for name in getattr(step, "inputs", ()):
+        v = bindings.get(name)
+        if isinstance(v, Placement) and v.obj == obj:
+            return v
+    return None
 
 
 def _grasp(step, bindings):

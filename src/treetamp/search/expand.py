@@ -212,6 +212,11 @@ class Expander:
             decision = replace(decision, choices=node.choices or ())
         step = seg.steps[0]
         tried = node.tried()
+        # A policy that looks at the world (a learned view of the boxes where they stand now)
+        # sees it at this node's state.
+        enter = getattr(self.runner, "enter", None)
+        if enter is not None and getattr(self.policy, "reads_world", False):
+            enter(node.state)
         if node.deferred:
             # Everything the policy wanted was tried and failed: now the pruned choices.
             fallback = getattr(self.policy, "fallback", None)

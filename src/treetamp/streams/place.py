@@ -16,8 +16,6 @@ the node (boxes moved earlier on the branch included) and checks the held box wi
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pybullet as p
 
@@ -26,6 +24,7 @@ from treetamp.streams.pick import LIFT, PickStreams, _hit, _stream
 from treetamp.world import robot as R
 from treetamp.world.collision import PROBE_PARK
 from treetamp.world.goals import surface_rect
+from treetamp.world.placing import placement_from_seed
 from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
 from treetamp.world.types import ArmConf, ArmTraj, BaseConf, BaseTraj, Placement, StreamFailure, joint_distance
 
@@ -54,22 +53,16 @@ class PlaceStreams(PickStreams):
     @_stream("sample-place-pose")
     def placement(self, obj: str, surface: str, seed) -> Placement | StreamFailure:
         w = self.world
-        sx, sy, sz = self._obj_size(obj)
+        self._obj_size(obj)
         try:
-            table, (x0, y0, x1, y1) = surface_rect(w.spec, surface)
+            table = surface_rect(w.spec, surface)[0]
+            got = placement_from_seed(w.spec, obj, surface, seed)
         except KeyError:
             return StreamFailure("sample-place-pose", "unknown-surface", f"no table or region {surface!r}")
-        s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
-        yaw = (2 * s[2] - 1) * math.pi
-        c, n = abs(math.cos(yaw)), abs(math.sin(yaw))
-        ex, ey = (c * sx + n * sy) / 2, (n * sx + c * sy) / 2
-        if x1 - x0 < 2 * ex or y1 - y0 < 2 * ey:
-            return StreamFailure("sample-place-pose", "no-room", f"{obj} at yaw {yaw:.2f} is wider than {surface}")
-        x = x0 + ex + s[0] * (x1 - x0 - 2 * ex)
-        y = y0 + ey + s[1] * (y1 - y0 - 2 * ey)
-        z = w.spec.support_top(table) + sz / 2
-        pose = Placement(obj, surface, round(float(x), 5), round(float(y), 5), round(float(z), 5),
-                         round(float(yaw), 5))
+        if got is None:
+            return StreamFailure("sample-place-pose", "no-room", f"{obj} is wider than {surface} at this yaw")
+        x, y, z, yaw = got
+        pose = Placement(obj, surface, x, y, z, yaw)
         gap = ASIDE_GAP if surface == table else PLACE_GAP
         hit = self._placement_hit(obj, pose, table, gap)
         if hit:

@@ -1,0 +1,32 @@
+"""Where a seed puts a box on a surface: the placement stream's map, as plain geometry.
+
+A seed s in [0,1]^3: yaw = (2 s2 - 1) pi; (x, y) spans the surface's rectangle shrunk by
+the box's footprint at that yaw, so every seed gives a pose whose footprint lies inside.
+Used by the place stream (streams/place.py) and by the learned policy to score seeds.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from treetamp.world.goals import surface_rect
+
+
+def placement_from_seed(spec, obj: str, surface: str, seed, size=None
+                        ) -> tuple[float, float, float, float] | None:
+    """(x, y, centre z, yaw) of box `obj` (of `size`, else the spec's) on `surface` for a
+    seed, or None when the box is wider than the surface at that yaw. KeyError for an
+    unknown surface."""
+    sx, sy, sz = size if size is not None else spec.box(obj).size
+    table, (x0, y0, x1, y1) = surface_rect(spec, surface)
+    s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
+    yaw = (2 * s[2] - 1) * math.pi
+    c, n = abs(math.cos(yaw)), abs(math.sin(yaw))
+    ex, ey = (c * sx + n * sy) / 2, (n * sx + c * sy) / 2
+    if x1 - x0 < 2 * ex or y1 - y0 < 2 * ey:
+        return None
+    x = x0 + ex + s[0] * (x1 - x0 - 2 * ex)
+    y = y0 + ey + s[1] * (y1 - y0 - 2 * ey)
+    return (round(float(x), 5), round(float(y), 5), round(float(spec.support_top(table) + sz / 2), 5),
+            round(float(yaw), 5))
