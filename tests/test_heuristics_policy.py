@@ -80,9 +80,9 @@ def test_bases_best_first_and_distinct(world):
     pol = LearnedPolicy(world, streams, models=FakeModels([1, 1, 1, 1, 1]))
     orig = pol.score_bases
 
-    def score(obj, grasp, seeds):
+    def score(obj, grasp, seeds, place=None):
         pol.models._seeds = seeds
-        return orig(obj, grasp, seeds)
+        return orig(obj, grasp, seeds, place)
 
     pol.score_bases = score
     g = streams.grasp("box0", DIRECTIONS[1])
