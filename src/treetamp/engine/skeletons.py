@@ -157,7 +157,7 @@ class Tiers:
 
     def targeted(self, blame: Counter) -> list[Skeleton]:
         self._blame = Counter(blame)
-        if self.waiting:                 # the blame the last tier waited for
+        if self.waiting and self._blame:     # the blame the last tier waited for
             self._advance()
             sk = next(self, None)
             return [sk] if sk is not None else []

@@ -117,7 +117,7 @@ class PlaceStreams(PickStreams):
         fingers = w.fingers
         tcp = w.tcp_matrix(base, start)
         up = tcp.copy()
-        up[2, 3] += LIFT
+        up[2, 3] += LIFT if holding else APPROACH   # let go: the fingers clear the box's top
         back = np.eye(4)
         back[2, 3] = -APPROACH
         back = tcp @ back
@@ -136,7 +136,7 @@ class PlaceStreams(PickStreams):
         # Then pull the hand in towards the shoulder and up, in a straight line, before the
         # joint-space move: straight from the grasp, the joints swing the hand sideways into
         # a pocket's walls (8 of 14 failed stows in rearrange-0-003 hit a wall at 5 %).
-        pulled = self._pull_in(base, first, fingers, ignore)
+        pulled = self._pull_in(base, first, fingers)
         if pulled is not None:
             via.append(pulled)
         free = lambda c: self.cc.check(base, tuple(c), fingers=fingers) is None   # noqa: E731
@@ -156,7 +156,8 @@ class PlaceStreams(PickStreams):
             return ArmTraj(tuple(full), sum(joint_distance(a, b) for a, b in zip(full, full[1:])))
         return _hit("plan-free-motion", "stow-failed", f"no way to a posture to drive with: {last}", body)
 
-    def _pull_in(self, base, arm, fingers: float, ignore) -> tuple | None:
+    def _pull_in(self, base, arm, fingers: float) -> tuple | None:
+        # Only the exit may touch the box just let go (validate ignores it on that edge).
         w = self.world
         tcp = w.tcp_matrix(base, arm)
         sx, sy = self.shoulder_xy(base)
@@ -167,7 +168,7 @@ class PlaceStreams(PickStreams):
         target = tcp.copy()
         target[:2, 3] += PULL * d / n if n > PULL else 0.0
         target[2, 3] += RAISE
-        got = self._straight_to(base, arm, target, fingers, ignore)
+        got = self._straight_to(base, arm, target, fingers, ())
         return None if isinstance(got, str) else got
 
     def _straight_to(self, base, start, target: np.ndarray, fingers: float, ignore) -> tuple | str:

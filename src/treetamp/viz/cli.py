@@ -1,7 +1,8 @@
 """The viz parts of the `treetamp` command, for treetamp/cli.py to wire in.
 
     add_tree_parser(sub)            the `tree` subcommand: treetamp tree TREE.json --out FILE.png|svg
-    attach_replay_options(parser)   --gif FILE and --gui on the `solve` parser
+    attach_replay_options(parser)   --gif FILE (--gif-size WxH, --gif-fps, --gif-seconds) and
+                                    --gui on the `solve` parser
     check_replay_options(args)      before solving: a bad --gif path fails at once (InputError)
     after_solve(args, result, scene_or_spec)
                                     after the solve's times are taken: write the GIF, open the window
@@ -50,6 +51,23 @@ def attach_replay_options(parser: argparse.ArgumentParser) -> None:
                              "rendered after the solve, not counted in its time")
     parser.add_argument("--gui", action="store_true",
                         help="replay the plan in PyBullet's window (needs a display)")
+    parser.add_argument("--gif-size", metavar="WxH", default="320x240", type=_size,
+                        help="--gif frame size in pixels (default 320x240)")
+    parser.add_argument("--gif-fps", metavar="FPS", type=float, default=12.5,
+                        help="--gif frames per second while something moves (default 12.5)")
+    parser.add_argument("--gif-seconds", metavar="S", type=float, default=None,
+                        help="--gif length at most (default: 6 s for a pick, 4 s more per "
+                             "further grasp or release, at most 30 s)")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
+    if not (16 <= w <= 4096 and 16 <= h <= 4096):
+        raise argparse.ArgumentTypeError(f"frame size {w}x{h} is out of 16..4096")
+    return w, h
 
 
 def check_replay_options(args: argparse.Namespace) -> None:
@@ -58,6 +76,11 @@ def check_replay_options(args: argparse.Namespace) -> None:
 
     if getattr(args, "gif", None):
         check_path(args.gif)
+        fps, secs = getattr(args, "gif_fps", 12.5), getattr(args, "gif_seconds", None)
+        if not 1.0 <= fps <= 60.0:
+            raise InputError(f"--gif-fps must be in 1..60, got {fps:g}", "<command line>")
+        if secs is not None and not 2.0 <= secs <= 600.0:
+            raise InputError(f"--gif-seconds must be in 2..600, got {secs:g}", "<command line>")
 
 
 def after_solve(args: argparse.Namespace, result: Any, scene_or_spec: Any) -> None:
@@ -77,7 +100,10 @@ def after_solve(args: argparse.Namespace, result: Any, scene_or_spec: Any) -> No
     if gif:
         from treetamp.viz.frames import write_replay
 
-        info = write_replay(spec, result.segments, gif)
+        w, h = getattr(args, "gif_size", (320, 240))
+        info = write_replay(spec, result.segments, gif, width=w, height=h,
+                            fps=getattr(args, "gif_fps", 12.5),
+                            max_seconds=getattr(args, "gif_seconds", None))
         print(f"replay: {info.summary()}", file=out)
     if gui:
         from treetamp.viz.gui import GuiUnavailable, play_gui

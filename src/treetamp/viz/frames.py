@@ -25,6 +25,10 @@ from treetamp.world.scenario import SceneSpec
 from treetamp.world.sim import World
 
 BASE_COLOUR = (0.25, 0.27, 0.32, 1.0)     # the footprint box, dark so the white arm stands out
+REGION_COLOUR = (0.55, 0.86, 0.45, 1.0)   # light green; opaque (TinyRenderer ignores alpha)
+REGION_EDGE = (0.22, 0.55, 0.2, 1.0)      # a darker rim, so a region reads as a tray at 320x240
+REGION_THICKNESS = 0.002                  # m: a sheet on the table top, above it against z-fighting
+REGION_RIM = 0.008                        # m, width of the rim strips
 
 
 @dataclass(frozen=True)
@@ -54,16 +58,46 @@ class ReplayFile:
 
 
 def replay_world(spec: SceneSpec) -> World:
-    """A World for looking at: the robot with its visual meshes, the footprint coloured."""
+    """A World for looking at: the robot with its visual meshes, the footprint coloured, the
+    scene's regions drawn on their tables. Never plan or validate in it (see draw_regions)."""
     world = World(spec, visual_robot=True)
     p.changeVisualShape(world.robot, -1, rgbaColor=BASE_COLOUR, physicsClientId=world.cid)
     # The grasp probe is parked under the floor; keep it out of every picture.
     p.resetBasePositionAndOrientation(world.probe, (0, 0, -50), (0, 0, 0, 1), physicsClientId=world.cid)
+    draw_regions(world)
     return world
 
 
+def _sheet(world: World, centre, half) -> int:
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=REGION_COLOUR,
+                              physicsClientId=world.cid)
+    return p.createMultiBody(0, -1, vis, basePosition=centre, physicsClientId=world.cid)
+
+
+def draw_regions(world: World) -> list[int]:
+    """Each of the scene's regions as a thin flat rectangle on its table top: a light green
+    sheet with a darker rim. Visual shapes only (no collision shape: ray tests, contact
+    queries and the collision checker never see them), and not in world.bodies, so the
+    World's logic and reload() ignore them. Only for a World that is looked at, never one
+    used for planning or validation. Returns the body ids."""
+    out: list[int] = []
+    for g in world.spec.regions:
+        top = world.spec.support_top(g.on)
+        (cx, cy), (sx, sy) = g.center, g.size
+        t = REGION_THICKNESS / 2
+        out.append(_sheet(world, (cx, cy, top + t), (sx / 2, sy / 2, t)))
+        r = min(REGION_RIM, sx / 4, sy / 4) / 2
+        rims = [((cx, cy + sy / 2 - r), (sx / 2, r)), ((cx, cy - sy / 2 + r), (sx / 2, r)),
+                ((cx + sx / 2 - r, cy), (r, sy / 2)), ((cx - sx / 2 + r, cy), (r, sy / 2))]
+        for (x, y), (hx, hy) in rims:    # a hair above the sheet, so the rim wins the depth test
+            body = _sheet(world, (x, y, top + 2 * t + 0.0005), (hx, hy, 0.0005))
+            p.changeVisualShape(body, -1, rgbaColor=REGION_EDGE, physicsClientId=world.cid)
+            out.append(body)
+    return out
+
+
 def render_replay(spec: SceneSpec, segments: Sequence, width: int = 320, height: int = 240,
-                  fps: float = 12.5, max_seconds: float = 6.0, retreat: bool = True) -> Replay:
+                  fps: float = 12.5, max_seconds: float | None = None, retreat: bool = True) -> Replay:
     """Every frame of the plan's replay, with how long each is shown."""
     world = replay_world(spec)
     try:

@@ -12,9 +12,16 @@ is scaled to at most `max_seconds`. Poses are sampled by arc length with ease-in
 so the robot starts and stops smoothly. Frames where nothing moves (the start, the end) are
 one pose with a long duration, not repeated images: the GIF stays small and quick to render.
 
-After the plan's last grasp the hand backs out to its pre-grasp holding the box (display
-only, `retreat=True`): without it a viewer cannot see that the box is held. The hand came in
-along that line, so the retreat passes through space the plan itself used.
+When the plan ends with a grasp or a release (a Holding goal ends with the hand closed on
+the box, a place plan with it open round the placed box), the hand backs out to where its
+last arm motion came from (display only, `retreat=True`): carrying the box after a grasp,
+empty after a release, so a viewer can see the box is held, or is left standing where it
+was set down. The hand came in along that line, so the retreat passes through space the
+plan itself used. A grasp or release with more plan after it gets no retreat: the plan's own
+next arm motion starts at that hand pose.
+
+Duration: `max_seconds=None` gives 6 s for one grasp and 4 s more for each further grasp or
+release (a pick-and-place is 10 s), at most 30 s, so a rearrangement is not a blur.
 """
 from __future__ import annotations
 
@@ -34,6 +41,14 @@ CLOSE_S = 0.5               # fingers closing
 RETREAT_S = 0.6
 START_HOLD_S = 0.5
 END_HOLD_S = 1.0
+AUTO_SECONDS = (6.0, 4.0, 30.0)   # max_seconds=None: first grasp, each further grasp/release, cap
+
+
+def auto_seconds(segments: Sequence) -> float:
+    """The default length of a replay: longer for plans that pick and place more boxes."""
+    events = sum(1 for s in segments if isinstance(s, tuple) and s and s[0] in ("attach", "detach"))
+    first, more, cap = AUTO_SECONDS
+    return min(cap, first + more * max(0, events - 1))
 
 
 @dataclass(frozen=True)
@@ -96,11 +111,14 @@ def _duration(length: float, speed: float) -> float:
     return float(np.clip(length / speed, *MOTION_S))
 
 
-def build_timeline(world: World, segments: Sequence, fps: float = 12.5, max_seconds: float = 6.0,
-                   retreat: bool = True) -> Timeline:
+def build_timeline(world: World, segments: Sequence, fps: float = 12.5,
+                   max_seconds: float | None = None, retreat: bool = True) -> Timeline:
     """Walk the plan on `world` (which must be at the scene's initial state) and time every frame.
 
-    Raises ValueError for a segment it does not know (the plan is not replayable)."""
+    `max_seconds` None: auto_seconds(segments). Raises ValueError for a segment it does not
+    know (the plan is not replayable)."""
+    if max_seconds is None:
+        max_seconds = auto_seconds(segments)
     # Pass 1: what moves, for how long (before scaling to max_seconds).
     motions: list[tuple[str, object, float]] = []
     for seg in segments:
@@ -114,7 +132,9 @@ def build_timeline(world: World, segments: Sequence, fps: float = 12.5, max_seco
             motions.append(("detach", seg, CLOSE_S))
         else:
             raise ValueError(f"cannot replay segment {type(seg).__name__}: {seg!r:.80}")
-    last_grasp = max((i for i, m in enumerate(motions) if m[0] == "attach"), default=None)
+    # The retreat follows the plan's final segment when that is a grasp or a release that
+    # came right after an arm motion.
+    last_grasp = len(motions) - 1 if motions and motions[-1][0] in ("attach", "detach") else None
     do_retreat = (retreat and last_grasp is not None and last_grasp > 0
                   and motions[last_grasp - 1][0] == "arm"
                   and len(motions[last_grasp - 1][1].path) >= 2)      # type: ignore[union-attr]
@@ -152,16 +172,16 @@ def build_timeline(world: World, segments: Sequence, fps: float = 12.5, max_seco
                 poses.append(Pose(tok, world.base, world.arm, float(f), dt))
             world.attach(obj, grasp)
             tok = world.save()
-            if do_retreat and i == last_grasp:
-                prev = motions[i - 1][1].path                               # type: ignore[union-attr]
-                back = [np.array(prev[-1], dtype=float), np.array(prev[-2], dtype=float)]
-                for a in sample_path(back, frames(RETREAT_S), _plain_diff)[1:]:
-                    poses.append(Pose(tok, world.base, tuple(map(float, a)), world.fingers, dt))
         else:                                                               # detach
             world.detach(seg[1])                                            # type: ignore[index]
             tok = world.save()
             for f in np.linspace(poses[-1].fingers, world.fingers, frames(secs))[1:]:
                 poses.append(Pose(tok, world.base, world.arm, float(f), dt))
+        if do_retreat and i == last_grasp:
+            prev = motions[i - 1][1].path                                   # type: ignore[union-attr]
+            back = [np.array(prev[-1], dtype=float), np.array(prev[-2], dtype=float)]
+            for a in sample_path(back, frames(RETREAT_S), _plain_diff)[1:]:
+                poses.append(Pose(tok, world.base, tuple(map(float, a)), world.fingers, dt))
     last = poses[-1]
     poses.append(Pose(last.token, last.base, last.arm, last.fingers, END_HOLD_S, moving=False))
     return Timeline(poses, base_path)

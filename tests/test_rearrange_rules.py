@@ -1,0 +1,253 @@
+"""Rearrangement's rules on small hand-made cases: blame from what a failure names, the
+skeleton tiers, axioms a goal never needs, placements, the scene the policy sees."""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from treetamp.engine.skeletons import Tiers
+from treetamp.search import RandomPolicy, SearchConfig, search
+from treetamp.search.interfaces import Failure, Outcome
+
+from .test_search_support import pick_runner, pick_skeleton
+
+
+# ---------------------------------------------------------------- blame from culprits
+class _InTheWay:
+    """pick_runner, but every grasp of box1 fails naming boxB as the body in the way, and
+    any step on boxB works."""
+
+    def __init__(self) -> None:
+        self.inner = pick_runner(good_direction=None)
+        self.movable = frozenset({"box1", "boxB", "boxC"})
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def run(self, step, bindings, choice, state, rng):
+        names = getattr(step, "inputs", None) or step.args
+        if step.name == "sample-grasp" and names[0] == "box1":
+            return Outcome(ok=False, deterministic=True, failure=Failure(
+                "sample-grasp", "grasp-infeasible", ("box1",), "hand hits boxB", culprits=("boxB",)))
+        if names and names[0] in ("boxB", "boxC") and step.name == "sample-grasp":
+            return Outcome(ok=True, outputs={o: "g" for o in step.outputs}, state=state)
+        return self.inner.run(step, bindings, choice, state, rng)
+
+
+@pytest.mark.parametrize("guided", [True, False])
+def test_a_body_named_in_a_failure_opens_the_skeleton_that_moves_it(guided):
+    opened = []
+
+    def source():
+        for i, obj in enumerate(["box1", "boxC", "boxC", "boxC", "boxB"]):
+            opened.append(obj)
+            yield pick_skeleton(obj, index=i)
+
+    cfg = SearchConfig(failure_guided=guided, max_iterations=60)
+    res = search(source(), _InTheWay(), RandomPolicy(), np.random.default_rng(0), cfg)
+    order = [b.branch.skeleton.actions[-1].args[0] for b in res.root.children]
+    if guided:
+        # boxB is blamed at the first failure: its skeleton is the second one opened,
+        # before the three boxC ones that come earlier in the source's order.
+        assert order[:2] == ["box1", "boxB"]
+    else:
+        assert order[1] == "boxC"
+
+
+# ---------------------------------------------------------------- tiers
+class _FakeSource:
+    def __init__(self, name: str, n: int, targeted: int = 0) -> None:
+        self.items = [f"{name}{i}" for i in range(n)]
+        self.extra = [f"{name}-t{i}" for i in range(targeted)]
+        self.asked: list[Counter] = []
+        self._seen, self._actions, self.reports = set(), set(), []
+        self.planner_calls = 0
+
+    def __next__(self):
+        if not self.items:
+            raise StopIteration
+        return self.items.pop(0)
+
+    def ready(self) -> int:
+        return len(self.items)
+
+    def targeted(self, blame):
+        self.asked.append(Counter(blame))
+        out, self.extra = self.extra, []
+        return out
+
+
+def test_the_last_tier_waits_for_blame_and_asks_about_it_first():
+    small, large = _FakeSource("pick", 2), _FakeSource("move", 3, targeted=1)
+    tiers = Tiers([small, large])
+    assert [next(tiers), next(tiers)] == ["pick0", "pick1"]
+    with pytest.raises(StopIteration):          # nothing blamed: the large space stays shut
+        next(tiers)
+    assert tiers.waiting and tiers.targeted(Counter()) == []    # no blame: still shut
+    got = tiers.targeted(Counter({"box1": 2}))
+    assert got == ["move-t0"] and large.asked == [Counter({"box1": 2})]
+    assert list(tiers) == ["move0", "move1", "move2"]   # nothing of the large tier is lost
+
+
+def test_tiers_without_the_blame_gate_hand_out_every_skeleton_in_order():
+    tiers = Tiers([_FakeSource("a", 2), _FakeSource("b", 2)], need_blame=False)
+    assert list(tiers) == ["a0", "a1", "b0", "b1"]
+
+
+def test_blame_before_the_last_tier_is_asked_about_when_it_opens():
+    small, large = _FakeSource("pick", 1), _FakeSource("move", 2, targeted=1)
+    tiers = Tiers([small, large])
+    assert tiers.targeted(Counter({"box1": 1})) == []        # the small tier is still active
+    assert list(tiers) == ["pick0", "move-t0", "move0", "move1"]
+
+
+# ---------------------------------------------------------------- axioms a goal never needs
+def test_the_on_axiom_is_kept_only_for_goals_that_say_on():
+    from treetamp.planner import pick_files
+    from treetamp.lang.ast import Atom
+    from treetamp.skeleton.generate import needs_blind, used_axioms
+
+    domain, _ = pick_files()
+    assert [a.head.predicate.lower() for a in domain.axioms] == ["on"]
+    held = used_axioms(domain, Atom("holding", ("box1",)))
+    assert held.axioms == () and not needs_blind(held)       # LM-cut for pick problems
+    on = used_axioms(domain, Atom("on", ("box1", "tray1")))
+    assert on.axioms == domain.axioms
+
+
+# ---------------------------------------------------------------- placements
+SCENE = """name: two-tables
+family: place
+robot: {base: [-1.2, 0.0, 0.0]}
+tables:
+  - {name: table1, center: [0.0, 0.0], size: [1.0, 0.8, 0.7]}
+  - {name: table2, center: [0.0, 1.8], size: [0.8, 0.6, 0.7]}
+obstacles: []
+boxes:
+  - {name: box1, on: table1, pose: [-0.35, 0.0, 0.0], size: [0.05, 0.05, 0.12]}
+  - {name: box2, on: table2, pose: [0.1, 1.7, 0.0], size: [0.06, 0.06, 0.1]}
+regions:
+  - {name: tray1, on: table2, center: [-0.1, 1.65], size: [0.2, 0.2]}
+goal: (On box1 tray1)
+"""
+
+
+def _spec():
+    from treetamp.world.scenario import load_scenario_text
+
+    return load_scenario_text(SCENE, "two-tables.yaml")
+
+
+def test_every_seed_puts_the_footprint_inside_the_surface():
+    from treetamp.world.goals import on_problem
+    from treetamp.world.placing import placement_from_seed
+
+    spec = _spec()
+    rng = np.random.default_rng(0)
+    for seed in rng.random((200, 3)):
+        x, y, z, yaw = placement_from_seed(spec, "box1", "tray1", seed)
+        assert on_problem(spec, "box1", x, y, z - 0.06, yaw, "tray1") is None
+    tiny = replace(spec, regions=(replace(spec.regions[0], size=(0.04, 0.2)),))
+    assert placement_from_seed(tiny, "box1", "tray1", (0.5, 0.5, 0.5)) is None   # too narrow
+
+
+def test_placement_scores_refuse_overlaps_and_prefer_the_border_of_a_region():
+    from treetamp.heuristics.scene_now import placement_scores
+    from treetamp.world.placing import placement_from_seed
+
+    spec = _spec()
+    seeds = np.array([[0.5, 0.5, 0.5], [0.0, 0.0, 0.5], [1.0, 1.0, 0.5]])
+    s = placement_scores(spec, "box1", (0.05, 0.05, 0.12), "tray1", seeds)
+    assert s[1] > s[0] and s[2] > s[0]              # a corner before the middle
+    # box2 stands at (0.1, 1.7): the seed that puts box1 onto it scores 0 on table2.
+    over = [sd for sd in np.random.default_rng(1).random((400, 3))
+            if abs(placement_from_seed(spec, "box1", "table2", sd)[0] - 0.1) < 0.03
+            and abs(placement_from_seed(spec, "box1", "table2", sd)[1] - 1.7) < 0.03]
+    assert over and np.all(placement_scores(spec, "box1", (0.05, 0.05, 0.12), "table2", np.array(over)) == 0)
+
+
+def test_the_place_stream_avoids_boxes_where_they_stand_now():
+    from treetamp.streams.place import PlaceStreams
+    from treetamp.world.sim import World
+    from treetamp.world.types import Placement, StreamFailure
+
+    spec = _spec()
+    world = World(spec)
+    try:
+        s = PlaceStreams(world)
+        got = [s.placement("box1", "table2", seed) for seed in np.random.default_rng(2).random((60, 3))]
+        ok = [g for g in got if isinstance(g, Placement)]
+        bad = [g for g in got if isinstance(g, StreamFailure)]
+        assert ok and bad and all(g.reason == "occupied" for g in bad)
+        assert any(g.body == "box2" for g in bad)     # the failure names the box in the way
+        assert all(np.hypot(g.x - 0.1, g.y - 1.7) > 0.06 for g in ok)
+        # box2 moved away: its old place is free now.
+        world.box_poses["box2"] = (0.3, 1.9, world.box_poses["box2"][2], 0.0)
+        world.sync()
+        assert isinstance(s.placement("box1", "table2", _seed_at(spec, 0.1, 1.7)), Placement)
+    finally:
+        world.close()
+
+
+def _seed_at(spec, x, y):
+    from treetamp.world.placing import placement_from_seed
+
+    for sd in np.random.default_rng(3).random((4000, 3)):
+        px, py, _, _ = placement_from_seed(spec, "box1", "table2", sd)
+        if abs(px - x) < 0.02 and abs(py - y) < 0.02:
+            return sd
+    raise AssertionError("no seed there")
+
+
+def test_the_scene_the_policy_sees_has_the_boxes_where_they_are_now():
+    from treetamp.heuristics.scene_now import scene_now
+    from treetamp.world.sim import World
+    from treetamp.world.types import Grasp, Direction, Placement
+
+    spec = _spec()
+    world = World(spec)
+    try:
+        assert scene_now(world) is spec                   # nothing moved: the spec itself
+        world.box_poses["box2"] = (-0.3, 0.2, world.box_poses["box2"][2], 0.4)
+        now = scene_now(world)
+        b2 = now.box("box2")
+        assert b2.on == "table1" and b2.pose == (-0.3, 0.2, 0.4)
+        world.held = ("box1", Grasp("box1", Direction.PZ, ((0, 0, 0), (0, 0, 0, 1)), 0.1, 0.05))
+        assert "box1" not in {b.name for b in scene_now(world).boxes}
+        there = scene_now(world, Placement("box1", "tray1", -0.1, 1.65, 0.76, 0.0))
+        assert there.box("box1").on == "table2" and there.box("box1").pose == (-0.1, 1.65, 0.0)
+    finally:
+        world.held = None
+        world.close()
+
+
+# ---------------------------------------------------------------- the final state
+def test_a_box_left_floating_or_off_every_table_is_reported():
+    from treetamp.world.goals import resting_problem
+
+    spec = _spec()
+    assert resting_problem(spec, "box1", -0.35, 0.0, 0.7) is None
+    assert "floats" in resting_problem(spec, "box1", -0.35, 0.0, 0.73)
+    assert "sunk" in resting_problem(spec, "box1", -0.35, 0.0, 0.69)
+    assert "over no table" in resting_problem(spec, "box1", -0.35, 1.0, 0.3)
+
+
+def test_an_arm_motion_bound_in_another_state_is_refused():
+    from treetamp.engine.kinds import Failed
+    from treetamp.streams.pick_map import pick_actions
+    from treetamp.world.sim import World
+    from treetamp.world.types import ArmConf, ArmTraj, Grasp, Direction
+
+    world = World(_spec())
+    try:
+        act = pick_actions(world)
+        elsewhere = tuple(v + 0.3 for v in world.arm)
+        traj = ArmTraj((elsewhere, elsewhere), 0.0)
+        got = act["pick"]("box1", "p-box1", Grasp("box1", Direction.PZ, ((0, 0, 0), (0, 0, 0, 1)), 0.1, 0.05),
+                          None, ArmConf(elsewhere, elsewhere), traj)
+        assert isinstance(got, Failed) and got.reason == "stale-motion" and world.held is None
+    finally:
+        world.close()
