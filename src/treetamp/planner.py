@@ -195,14 +195,16 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
             world=world, actions=pick_actions(world), motion_cost="streams")
         runner = StreamMapRunner(engine_problem)
         budget = max(1.0, time_limit)
+        cfg = config or SearchConfig()
+        # Plain widening (failure_guided off) opens the set-aside tier as soon as the first is
+        # exhausted; the guided search waits until a failure names a box in the way.
         source = Tiers([SkeletonSource(engine_problem, pd, (), runner.root_facts(), k, MAX_K, 8, budget)
-                        for pd in pddls])
+                        for pd in pddls], need_blame=cfg.failure_guided)
         source.sources[0].plan_round()
         t_skel = time.perf_counter()
         rng = np.random.default_rng(seed)
         remaining = max(0.0, time_limit - (t_skel - t0))
-        result = search(source, runner, search_policy, rng, config or SearchConfig(),
-                        time_limit=remaining)
+        result = search(source, runner, search_policy, rng, cfg, time_limit=remaining)
         t_search = time.perf_counter()
         counters = world.counters
     finally:

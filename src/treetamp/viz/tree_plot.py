@@ -6,7 +6,9 @@ decision (the choice on the edge INTO the node), visits, value, alive, success, 
 and on_plan.
 
 Layout: depth runs down the page; leaves sit on a line left to right in creation order and
-every parent is centred over its children (a layered tidy tree). The plan's path is drawn
+every parent is centred over its children (a layered tidy tree). A skeleton branch is
+labelled with its actions, motions left out ("pick box1, place box1, pick box0"), and
+keeps room to its right for that label so sibling skeletons never overprint. The plan's path is drawn
 thick and green; dead nodes are faded; failed terminals are red crosses labelled with the
 stream and reason; a successful terminal is a green star.
 
@@ -38,6 +40,9 @@ STYLE = {  # kind -> (marker, colour, size)
 PLAN = "#1f9d3a"
 FAIL = "#c62828"
 SUMMARY = "#9e9e9e"
+SKELETON_ROOM = 1.7        # leaves' widths kept right of a skeleton node for its label
+ACTIONS_PER_LINE = 2
+MOTIONS = ("move-free-base", "move-free-arm", "move", "move-base", "move-arm")
 
 
 @dataclass
@@ -149,23 +154,28 @@ def select(tree: dict[str, Any], max_nodes: int = 120) -> DrawNode:
 
 
 def layout(root: DrawNode) -> tuple[int, int]:
-    """Tidy layered positions in place; returns (leaves, depth levels)."""
+    """Tidy layered positions in place; returns (leaf columns, depth levels).
+
+    A skeleton with several siblings keeps SKELETON_ROOM columns right of itself for its
+    label (the next branch starts after that), so the columns can exceed the leaves."""
     next_x = [0.0]
     deepest = [0]
 
-    def place(n: DrawNode, level: int) -> None:
+    def place(n: DrawNode, level: int, crowded: bool) -> None:
         n.y = -level
         deepest[0] = max(deepest[0], level)
         if not n.children:
             n.x = next_x[0]
             next_x[0] += 1.0
-            return
-        for c in n.children:
-            place(c, level + 1)
-        n.x = (n.children[0].x + n.children[-1].x) / 2
+        else:
+            for c in n.children:
+                place(c, level + 1, len(n.children) > 1)
+            n.x = (n.children[0].x + n.children[-1].x) / 2
+        if crowded and n.data.get("kind") == "skeleton":
+            next_x[0] = max(next_x[0], n.x + SKELETON_ROOM)
 
-    place(root, 0)
-    return int(next_x[0]), deepest[0] + 1
+    place(root, 0, False)
+    return int(round(next_x[0] + 0.49)), deepest[0] + 1
 
 
 def _walk(n: DrawNode):
@@ -187,12 +197,26 @@ def _node_label(d: dict) -> str:
     if kind == "root":
         return f"root\nn={d['visits']}"
     if kind == "skeleton":
-        acts = [a.split()[0].lstrip("(") for a in str(d.get("step") or "").split(")") if a.strip()]
-        return f"skeleton {d.get('skeleton')}\n{' → '.join(acts)}\nn={d['visits']} v={float(d['value']):.2f}"
+        acts = skeleton_actions(str(d.get("step") or ""))
+        lines = [", ".join(acts[i:i + ACTIONS_PER_LINE]) for i in range(0, len(acts), ACTIONS_PER_LINE)]
+        body = ",\n".join(lines) if lines else "(no actions)"
+        return f"skeleton {d.get('skeleton')}\n{body}\nn={d['visits']} v={float(d['value']):.2f}"
     if kind == "decision":
         stream = str(d.get("step") or "").split("(")[0]
         return f"{_short_step(stream)}?\nn={d['visits']} v={float(d['value']):.2f}"
     return f"n={d['visits']} v={float(d['value']):.2f}"
+
+
+def skeleton_actions(step: str) -> list[str]:
+    """A skeleton's actions for its label, motions left out, each with its object:
+    "(move-free-base q0 #q0 #t0) (pick box1 p-box1 ...)" -> ["pick box1"]."""
+    out = []
+    for a in step.split(")"):
+        words = a.replace("(", " ").split()
+        if not words or words[0] in MOTIONS:
+            continue
+        out.append(f"{words[0]} {words[1]}" if len(words) > 1 else words[0])
+    return out
 
 
 def _title(tree: dict, drawn: int) -> str:
@@ -223,10 +247,18 @@ def draw_tree(tree: dict[str, Any], out: str | Path, max_nodes: int = 120, dpi: 
     leaves, levels = layout(root)
     drawn = list(_walk(root))
     width = min(60.0, max(7.0, 1.05 * leaves + 1.5))
-    height = min(30.0, 1.25 * levels + 1.6)
+    height = min(30.0, (1.25 if levels <= 12 else 0.95) * levels + 1.6)
     fig, ax = plt.subplots(figsize=(width, height))
     small = 6.5 if leaves > 25 else 7.5
-    vertical = leaves > 14                    # leaf labels run down the page when crowded
+    # Leaf labels (failure reasons, summaries) run down the page when the tree is wide, or
+    # when two of them sit side by side on one level.
+    texts = sorted((n.y, n.x) for n in drawn if n.summary is not None
+                   or (n.data.get("kind") == "terminal" and not n.data.get("success")))
+    vertical = leaves > 14 or any(a[0] == b[0] and b[1] - a[1] < 1.6 for a, b in zip(texts, texts[1:]))
+    # Off the plan, a transition among several siblings goes unlabelled (the labels would
+    # run into each other); the decision on its edge still says what it was.
+    quiet = {id(c) for n in drawn if len(n.children) > 2 for c in n.children
+             if c.data.get("kind") == "transition" and not c.data.get("on_plan")}
 
     for n in drawn:                           # edges first, so nodes sit on top
         for c in n.children:
@@ -239,12 +271,18 @@ def draw_tree(tree: dict[str, Any], out: str | Path, max_nodes: int = 120, dpi: 
             if label:
                 # Nearer the child than the parent, so siblings' labels spread out with their
                 # edges; long labels in a crowded tree are turned, and kept off the child's label.
+                # On a straight-down edge the label sits left of the edge (the child's own
+                # label is on the right).
+                style = dict(fontsize=small, color="#0b5e1f" if on else "#333333", zorder=3,
+                             weight="bold" if on else "normal",
+                             bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
+                if abs(c.x - n.x) < 1e-9:
+                    ax.text(n.x - 0.08, (n.y + c.y) / 2, label, ha="right", va="center", **style)
+                    continue
                 turned = vertical and len(label) > 4
                 t = 0.55 if turned else 0.7
-                ax.text(n.x + t * (c.x - n.x), n.y + t * (c.y - n.y), label, fontsize=small,
-                        ha="center", va="center", color="#0b5e1f" if on else "#333333", zorder=3,
-                        weight="bold" if on else "normal", rotation=60 if turned else 0,
-                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
+                ax.text(n.x + t * (c.x - n.x), n.y + t * (c.y - n.y), label, ha="center",
+                        va="center", rotation=60 if turned else 0, **style)
 
     for n in drawn:
         d = n.data
@@ -269,6 +307,10 @@ def draw_tree(tree: dict[str, Any], out: str | Path, max_nodes: int = 120, dpi: 
                         rotation=90 if vertical else 0)
             continue
         marker, colour, size = STYLE[d["kind"]]
+        if id(n) in quiet:
+            ax.scatter([n.x], [n.y], marker=marker, s=size, c=colour if alive else "#cfcfcf",
+                       edgecolors="black" if alive else "#999999", linewidths=0.6, zorder=4)
+            continue
         ax.scatter([n.x], [n.y], marker=marker, s=size * (1.4 if on else 1.0),
                    c=colour if alive or on else "#cfcfcf",
                    edgecolors=PLAN if on else ("black" if alive else "#999999"),
