@@ -63,7 +63,7 @@ def test_rendering_starts_only_after_solve_and_leaves_its_times_alone(solved, tm
 
     def spy(*a, **k):
         calls.append(time.perf_counter())
-        return real(*a, **k, width=160, height=120)
+        return real(*a, **{**k, "width": 160, "height": 120})
 
     monkeypatch.setattr(vframes, "render_replay", spy)
     before = dict(solved.time_s)
