@@ -117,3 +117,33 @@ def test_bad_tree_input_names_the_file(tmp_path):
         check_tree(two_roots)
     with pytest.raises(InputError, match=r"\.png or \.svg"):
         draw_tree(_big_tree(1), tmp_path / "x.jpg")
+
+
+def test_skeleton_branches_are_labelled_with_their_actions_and_kept_apart(tmp_path):
+    from treetamp.viz.tree_plot import SKELETON_ROOM, _node_label, skeleton_actions
+
+    steps = ["(move-free-base q0 #q0 #t0) (pick box0 p-box0 #g0 #q0 #a0 #t1)",
+             "(move-free-base q0 #q0 #t0) (pick box1 p-box1 #g0 #q0 #a0 #t1) "
+             "(move-free-base #q0 #q1 #t2) (place box1 #p0 #g0 #q1 #a1 #t3) "
+             "(move-free-base #q1 #q2 #t4) (pick box0 p-box0 #g1 #q2 #a2 #t5)"] * 2
+    assert skeleton_actions(steps[0]) == ["pick box0"]
+    assert skeleton_actions(steps[1]) == ["pick box1", "place box1", "pick box0"]
+    nodes = [{"id": 0, "parent": None, "depth": 0, "kind": "root", "visits": 3, "value": 1.0,
+              "alive": True, "on_plan": True}]
+    for k, st in enumerate(steps):
+        nodes.append({"id": 1 + k, "parent": 0, "depth": 1, "kind": "skeleton", "skeleton": k,
+                      "visits": 1, "value": 0.5, "alive": True, "on_plan": k == 2, "step": st})
+        nodes.append({"id": 10 + k, "parent": 1 + k, "depth": 2, "kind": "terminal", "visits": 1,
+                      "value": 0.1, "alive": False, "success": k == 2, "on_plan": k == 2,
+                      "failure": None if k == 2 else {"step": "sample-grasp", "reason": "grasp-infeasible"}})
+    tree = {"version": 1, "nodes": nodes}
+    label = _node_label(nodes[3])
+    assert "pick box1, place box1,\npick box0" in label and "move-free-base" not in label
+    root = select(tree)
+    leaves, _ = layout(root)
+    xs = [c.x for c in root.children]
+    assert all(b - a >= SKELETON_ROOM - 1e-9 for a, b in zip(xs, xs[1:]))
+    assert leaves >= xs[-1] + SKELETON_ROOM - 1e-9
+    out = tmp_path / "skel.svg"
+    draw_tree(tree, out)
+    assert "pick box1, place box1," in out.read_text()

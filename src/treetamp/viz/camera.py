@@ -133,13 +133,17 @@ def _blocked(world: World, eye: np.ndarray, look_at: Sequence[Sequence[float]], 
 
 
 def _sight_points(world: World, base_path: Sequence[Sequence[float]]) -> tuple[list, np.ndarray]:
-    """What the viewer must see, with weights: the target and the hand (most), the base path."""
+    """What the viewer must see, with weights: the target and the hand (most), the regions
+    boxes are put in, the base path."""
     pts: list[tuple[float, float, float]] = []
     weights: list[float] = []
     box = world.box_poses.get(world.spec.target)
     if box is not None:
         pts.append(tuple(box[:3]))
         weights.append(4.0)
+    for g in world.spec.regions:
+        pts.append((g.center[0], g.center[1], world.spec.support_top(g.on) + 0.02))
+        weights.append(2.0)
     end = base_path[-1]
     pts += [(end[0], end[1], 0.9), (end[0], end[1], 0.45)]      # shoulder and base top at the grasp
     weights += [3.0, 1.0]
