@@ -111,3 +111,19 @@ def test_cli_solve_time_excludes_rendering(tmp_path):
     assert Image.open(gif).n_frames > 10
     # Disjoint: if the solve's time included the rendering, the two would not fit in the wall time.
     assert total + render <= wall
+
+
+def test_gif_size_fps_and_length_options(tmp_path, capsys):
+    args = _parser().parse_args(["solve", "x", "--gif", str(tmp_path / "a.gif"), "--gif-size", "640x480",
+                                 "--gif-fps", "10", "--gif-seconds", "12"])
+    assert args.gif_size == (640, 480) and args.gif_fps == 10 and args.gif_seconds == 12
+    vcli.check_replay_options(args)
+    plain = _parser().parse_args(["solve", "x"])
+    assert plain.gif_size == (320, 240) and plain.gif_seconds is None
+    for bad in (["--gif-size", "640"], ["--gif-size", "8x8"]):
+        with pytest.raises(SystemExit):
+            _parser().parse_args(["solve", "x", *bad])
+    capsys.readouterr()
+    args.gif_fps = 0.0
+    with pytest.raises(InputError, match="--gif-fps"):
+        vcli.check_replay_options(args)
