@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench bench-rearrange clean
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $$(command -v $(PY) || command -v python3) -m venv $(VENV)
@@ -25,6 +25,12 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/treetamp bench --scenes open blocked unreachable cluttered --count 80 --repeats 5 \
 		--policies random,learned --workers 2 --resume --report --out bench/full
+
+# Rearrangement (issue 12): place, rearrange and packing, 40 scenes x 5 repeats x both
+# policies; random packing often runs to the budget, so this takes hours on 2 cores.
+bench-rearrange: $(STAMP)
+	$(BIN)/treetamp bench --scenes place rearrange packing --count 40 --repeats 5 \
+		--policies random,learned --workers 2 --resume --report --out bench/rearrange
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info

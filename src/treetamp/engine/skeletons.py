@@ -8,8 +8,9 @@ search's failure-guided rule, mcts._Skeletons), every initial fluent fact made o
 blamed objects, e.g. `(AtPose b p-b)` of the block standing where `a` must go, gets its own
 question to K*: the same problem with the goal `GOAL and (not FACT)`. Every plan of that
 goal is a plan of the original, and its cheapest ones are exactly "move b away first":
-K* would list them only after many equal-cost detours of the original goal. They go to the
-front of the queue; nothing is dropped from it.
+K* would list them only after many equal-cost detours of the original goal. With two or more
+facts blamed, their conjunction gets a question too ("move both boxes in front"). They go
+to the front of the queue; nothing is dropped from it.
 """
 from __future__ import annotations
 
@@ -89,16 +90,27 @@ class SkeletonSource:
         return len(self._buffer)
 
     def targeted(self, blame: Counter) -> list[Skeleton]:
-        """Skeletons that undo the initial fluent facts the blamed objects make up."""
+        """Skeletons that undo the initial fluent facts the blamed objects make up: each one,
+        and, once two or more are blamed, all of them at once (two boxes in front of a
+        third: K* would list "move both" only after every "move one" detour)."""
         out: list[Skeleton] = []
-        for f in sorted(self.fluents):
-            if len(f) < 2 or f in self._asked or not all(blame[a] >= TARGET_MIN_BLAME for a in f[1:]):
+        blamed = [f for f in sorted(self.fluents)
+                  if len(f) >= 2 and all(blame[a] >= TARGET_MIN_BLAME for a in f[1:])]
+        for f in blamed:
+            if f in self._asked:
                 continue
             self._asked.add(f)
-            goal = And((self.pddl.goal, Not(Atom(f[0], tuple(f[1:])))))
-            rep = self._ask(replace(self.pddl, goal=goal), TARGETED_K, TARGETED_MAX_ASK)
-            out += self._new(rep.skeletons)
+            out += self._undo((f,))
+        every = tuple(blamed)
+        if len(every) >= 2 and every not in self._asked:
+            self._asked.add(every)
+            out = self._undo(every) + out
         return out
+
+    def _undo(self, facts) -> list[Skeleton]:
+        goal = And((self.pddl.goal,) + tuple(Not(Atom(f[0], tuple(f[1:]))) for f in facts))
+        rep = self._ask(replace(self.pddl, goal=goal), TARGETED_K, TARGETED_MAX_ASK)
+        return self._new(rep.skeletons)
 
     @property
     def planner_calls(self) -> int:

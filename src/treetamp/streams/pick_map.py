@@ -27,12 +27,16 @@ from treetamp.engine.kinds import Failed, Function, ListFn, Sampler
 from treetamp.world.types import DIRECTIONS, StreamFailure, base_distance
 
 
-def _out(value: Any):
+def _out(value: Any, blame: bool = True):
     """A stream's value as engine outputs, a StreamFailure as the engine's Failed. A box in
     the way is named with its initial pose's object, as scene_problem_text names it: the
-    engine's blame (search/expand.py) then asks for skeletons that move it first."""
+    engine's blame (search/expand.py) then asks for skeletons that move it first.
+
+    `blame=False` for the samplers (a base, a placement): what a sampled pose hits says
+    little about what is in the way, the next sample may well miss it. In one rearrange
+    trial, placements next to a bystander box made skeletons that move it open first."""
     if isinstance(value, StreamFailure):
-        body = value.body
+        body = value.body if blame else ""
         culprits = (body, f"p-{body}") if body else ()
         return Failed(value.reason, value.detail, culprits=culprits)
     return (value,)
@@ -49,7 +53,8 @@ def pick_stream_map(streams) -> dict[str, Any]:
                                          map=lambda o, d: _out(s.grasp_direction(o, d)), memo=True),
         "sample-grasp": Function(lambda o, d: _out(s.grasp(o, d)), memo=False, deterministic=True),
         "sample-base-position": Sampler(
-            lambda o, p, d, g, seed: _out(s.base_position(o, g, np.asarray(seed, dtype=float), p)), dim=3),
+            lambda o, p, d, g, seed: _out(s.base_position(o, g, np.asarray(seed, dtype=float), p), False),
+            dim=3),
         "plan-free-motion": Function(lambda q1, q2, rng: _out(s.plan_free_motion(q1, q2, rng)),
                                      rng=True, memo=False, cost=_length),
         "inverse-kinematics": Function(
@@ -59,7 +64,8 @@ def pick_stream_map(streams) -> dict[str, Any]:
             lambda o, p, g, q, a, rng, fluents=(): _out(s.plan_arm_motion(q, a, rng)),
             rng=True, memo=False, fluents=True, cost=_length),
         "sample-place-pose": Sampler(
-            lambda o, surface, seed: _out(s.placement(o, surface, np.asarray(seed, dtype=float))), dim=3),
+            lambda o, surface, seed: _out(s.placement(o, surface, np.asarray(seed, dtype=float)), False),
+            dim=3),
         "dist": base_distance,
     }
 

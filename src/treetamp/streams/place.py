@@ -229,8 +229,8 @@ class PlaceStreams(PickStreams):
             return StreamFailure("plan-arm-motion", stow.reason, stow.detail, stow.body)
         if stow is None:
             return self.arm_path(base, self.world.arm, arm_conf, rng)
-        # Released box behind: the fingers may open again for the next grasp.
-        traj = self.arm_path(base, stow.path[-1], arm_conf, rng)
+        # One arm motion: the fingers stay as the box was let go (validate replays it so).
+        traj = self.arm_path(base, stow.path[-1], arm_conf, rng, fingers=self.world.fingers)
         if isinstance(traj, StreamFailure):
             return traj
         return ArmTraj(stow.path + traj.path[1:], stow.length + traj.length)

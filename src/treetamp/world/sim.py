@@ -222,6 +222,10 @@ class World(BulletClient):
     def apply_arm(self, conf) -> None:
         joints = conf.joints if isinstance(conf, ArmConf) else conf
         self.arm = tuple(float(v) for v in joints)
+        if self.held is None and self.released is not None and self.arm == R.TUCKED:
+            # Back at the tucked posture after letting a box go: the hand opens wide again
+            # (the planner and the validator both step through here).
+            self.fingers, self.released = R.FINGER_OPEN, None
         self.sync()
 
     def attach(self, obj: str, grasp: Grasp) -> None:
