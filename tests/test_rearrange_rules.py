@@ -251,3 +251,35 @@ def test_an_arm_motion_bound_in_another_state_is_refused():
         assert isinstance(got, Failed) and got.reason == "stale-motion" and world.held is None
     finally:
         world.close()
+
+
+def test_targeted_questions_ask_for_each_blamed_fact_and_for_all_of_them_once():
+    from types import SimpleNamespace
+
+    from treetamp.engine.skeletons import SkeletonSource
+    from treetamp.lang.ast import And, Atom, Not
+
+    fluents = frozenset({("atpose", "box1", "p-box1"), ("atpose", "box2", "p-box2"),
+                         ("atpose", "box3", "p-box3"), ("handempty",)})
+    pddl = SimpleNamespace(goal=Atom("holding", ("box0",)))
+    src = SkeletonSource(None, pddl, (), fluents, 5, 40, 8, 10.0)
+    asked = []
+
+    def ask(p, k, max_ask=2000):
+        asked.append(p.goal)
+        return SimpleNamespace(skeletons=[])
+
+    src._ask = ask
+    import treetamp.engine.skeletons as S
+    orig, S.replace = S.replace, lambda p, goal: SimpleNamespace(goal=goal)
+    try:
+        src.targeted(Counter({"box1": 2, "p-box1": 2}))
+        assert asked == [And((pddl.goal, Not(Atom("atpose", ("box1", "p-box1")))))]
+        src.targeted(Counter({"box1": 2, "p-box1": 2, "box2": 1, "p-box2": 1}))
+        assert asked[1:] == [And((pddl.goal, Not(Atom("atpose", ("box2", "p-box2"))))),
+                             And((pddl.goal, Not(Atom("atpose", ("box1", "p-box1"))),
+                                  Not(Atom("atpose", ("box2", "p-box2")))))]
+        src.targeted(Counter({"box1": 5, "p-box1": 5, "box2": 3, "p-box2": 3}))
+        assert len(asked) == 3                    # nothing new blamed: nothing asked again
+    finally:
+        S.replace = orig
