@@ -55,10 +55,12 @@ def _stream(name: str):
 
 
 def body_of(hit: str) -> str:
-    """The body a collision text names: "box1 (panda_hand)" -> "box1"."""
+    """The body a collision text names: "box1 (panda_hand)" or "box1" -> "box1"; "" for
+    other reasons ("no joint solution", "pose check (...)")."""
     if hit.startswith("pre-grasp: "):
         hit = hit[len("pre-grasp: "):]
-    return hit.split(" ", 1)[0] if hit else ""
+    words = hit.split(" ")
+    return words[0] if len(words) == 1 or words[1].startswith("(") else ""
 
 
 def _hit(stream: str, reason: str, detail: str, hit: str) -> StreamFailure:

@@ -10,9 +10,11 @@ the node (boxes moved earlier on the branch included) and checks the held box wi
   the box's pose (PickStreams.object_matrix), and the pre-pose is LIFT above it.
 - Stowing: a pick leaves the arm at the grasp, a place at the placement. Before the base
   drives or the arm goes for another grasp, the arm leaves: holding a box, lift it LIFT
-  straight up, then to a carry posture (the box over the base, checked against the robot);
-  after a place, back the hand out along its approach, then to the tucked posture.
-  plan-free-motion returns that motion as BaseTraj.stow; plan-arm-motion as its prefix.
+  straight up (else slide it back along the approach), then to a carry posture (the box
+  over the base, checked against the robot); after a place, back the hand out along its
+  approach (else up), then to the tucked posture; in both cases the hand is pulled in and
+  up in a straight line before the joint-space move. plan-free-motion returns that motion
+  as BaseTraj.stow; plan-arm-motion as its prefix.
 """
 from __future__ import annotations
 
