@@ -18,7 +18,7 @@ from treetamp.streams import grasps as G
 from treetamp.world import robot as R
 from treetamp.world.floor import plan_base_path
 from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
-from treetamp.world.sim import World, base_matrix, pose_matrix
+from treetamp.world.sim import World, base_matrix, pose_matrix, release_opening
 from treetamp.world.types import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
                                   Placement, StreamFailure, angle_diff, base_distance, joint_distance)
 
@@ -289,6 +289,9 @@ class PickStreams:
                     continue
                 solved += 1
                 hit = self.cc.check(base, res.q, ignore=(obj,), fingers=fingers)
+                if hit is None and self.placing(obj):
+                    # The hand must be able to let go there: the fingers open a little.
+                    hit = self.cc.check(base, res.q, ignore=(obj,), fingers=release_opening(grasp))
                 if hit is None and not self._verify(tcp):
                     hit = "pose check (pybullet FK disagrees)"
                 if hit:

@@ -127,6 +127,9 @@ class PlaceStreams(PickStreams):
         # placement: the hand backed out the way it came, else raised off the box.
         exits = (up, back) if holding else (back, up)
         ignore = (w.released,) if (w.released and not holding) else ()
+        hit = self.cc.check(base, start, fingers=fingers, ignore=ignore)
+        if hit:
+            return _hit("plan-free-motion", "stow-failed", f"the arm where it stands hits {hit}", hit)
         for out in exits:
             first = self._straight_to(base, start, out, fingers, ignore)
             if not isinstance(first, str):

@@ -59,6 +59,11 @@ class _Snapshot:
     released: str | None = None
 
 
+def release_opening(grasp: Grasp) -> float:
+    """Per-finger opening with which the hand lets a box go."""
+    return min(R.FINGER_OPEN, grasp.width / 2 + RELEASE_GAP)
+
+
 def pose_matrix(pos, quat) -> np.ndarray:
     t = np.eye(4)
     t[:3, :3] = quat_matrix(quat)
@@ -244,7 +249,7 @@ class World(BulletClient):
         self.box_poses[obj] = (float(m[0, 3]), float(m[1, 3]), float(m[2, 3]), yaw)
         # The fingers open just enough to let go: wide open they could touch a neighbour
         # in a tightly packed region.
-        self.fingers = min(R.FINGER_OPEN, self.held[1].width / 2 + RELEASE_GAP)
+        self.fingers = release_opening(self.held[1])
         self.held = None
         self.released = obj
         self.sync()
