@@ -186,20 +186,28 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
         tiers = [placements(spec, False), placements(spec, True)]
         if tiers[0] == tiers[1]:
             tiers = tiers[1:]
-        pddls = [parse_problem(scene_problem_text(spec, t), domain, f"{spec.name} (goal)", sfile)
-                 for t in tiers]
+        def pddl(placeable):
+            return parse_problem(scene_problem_text(spec, placeable), domain, f"{spec.name} (goal)", sfile)
+
+        first = pddl(tiers[0])
         # The mobile manipulator is one client of the engine: its streams as a stream map,
-        # its actions as updates of the World (streams/pick_map.py).
+        # its actions as updates of the World (streams/pick_map.py). Placeable facts are
+        # static and only the planner reads them: the first tier's problem serves the runner.
         engine_problem = problem_from_pddl(
-            domain, sfile, pddls[-1], pick_stream_map(streams), values={"q0": _base_conf(spec.robot_base)},
+            domain, sfile, first, pick_stream_map(streams), values={"q0": _base_conf(spec.robot_base)},
             world=world, actions=pick_actions(world), motion_cost="streams")
         runner = StreamMapRunner(engine_problem)
         budget = max(1.0, time_limit)
         cfg = config or SearchConfig()
+
+        def make_source(placeable):
+            pd = first if placeable is tiers[0] else pddl(placeable)
+            return SkeletonSource(engine_problem, pd, (), runner.root_facts(), k, MAX_K, 8, budget)
+
         # Plain widening (failure_guided off) opens the set-aside tier as soon as the first is
         # exhausted; the guided search waits until a failure names a box in the way.
-        source = Tiers([SkeletonSource(engine_problem, pd, (), runner.root_facts(), k, MAX_K, 8, budget)
-                        for pd in pddls], need_blame=cfg.failure_guided)
+        source = Tiers([make_source(tiers[0])] + [functools.partial(make_source, t) for t in tiers[1:]],
+                       need_blame=cfg.failure_guided)
         source.sources[0].plan_round()
         t_skel = time.perf_counter()
         rng = np.random.default_rng(seed)

@@ -127,16 +127,16 @@ class Tiers:
     is kept and asked about the moment it starts, before its own first round.
     """
 
-    def __init__(self, sources: list[SkeletonSource], need_blame: bool = True) -> None:
-        if not sources:
-            raise ValueError("Tiers needs at least one source")
-        self.sources = sources
+    def __init__(self, sources: list, need_blame: bool = True) -> None:
+        """`sources`: SkeletonSources, the first one built; a later one may be a zero-argument
+        callable that builds it when its tier opens (a problem never needed is never parsed)."""
+        if not sources or not hasattr(sources[0], "targeted"):
+            raise ValueError("Tiers needs at least one source, the first one built")
+        self.sources = list(sources)
         # The last tier opens only once a failure has blamed something it could move: with
         # nothing in the way (an unreachable target) it would only add futile skeletons.
         self.need_blame = need_blame
         self.waiting = False          # a tier is exhausted, the last one waits for blame
-        for later in sources[1:]:        # a skeleton a smaller tier handed out is not new
-            later._seen, later._actions = sources[0]._seen, sources[0]._actions
         self.active = 0
         self._front: list[Skeleton] = []
         self._blame: Counter | None = None
@@ -161,6 +161,11 @@ class Tiers:
     def _advance(self) -> None:
         self.waiting = False
         self.active += 1
+        src = self.sources[self.active]
+        if not hasattr(src, "targeted"):             # a factory: build the tier now
+            src = self.sources[self.active] = src()
+        # A skeleton a smaller tier handed out is not new.
+        src._seen, src._actions = self.sources[0]._seen, self.sources[0]._actions
         if self._blame and self.active == len(self.sources) - 1:
             self._front += self.sources[self.active].targeted(self._blame)
 
@@ -177,14 +182,17 @@ class Tiers:
             return []
         return self.sources[self.active].targeted(blame)
 
+    def _built(self) -> list[SkeletonSource]:
+        return self.sources[:self.active + 1]
+
     @property
     def reports(self) -> list[SkeletonReport]:
-        return [r for s in self.sources for r in s.reports]
+        return [r for s in self._built() for r in s.reports]
 
     @property
     def planner_calls(self) -> int:
-        return sum(s.planner_calls for s in self.sources)
+        return sum(s.planner_calls for s in self._built())
 
     @property
     def seen(self) -> int:
-        return sum(len(s._seen) for s in self.sources)
+        return len(self.sources[0]._seen)          # shared by the tiers

@@ -153,7 +153,24 @@ class PickStreams:
                                f"hand at the {d} pre-grasp of {obj} hits {hit}", hit)
                 continue
             return g
+        if failure.body and not self.floor_reachable(obj, g):
+            # Out of the arm's reach from the floor anyway: moving what the hand hits would
+            # not help, so nothing is named as in the way (an unreachable target's neighbour).
+            failure = StreamFailure(failure.stream, failure.reason, failure.detail)
         return failure
+
+    def floor_reachable(self, obj: str, grasp: Grasp) -> bool:
+        """Whether a shoulder within reach of the grasp could stand over the floor: the tool
+        point is no farther inside its table than the ring's outer radius."""
+        ring = self.ring(obj, grasp)
+        if ring is None:
+            return False
+        tcp = self.grasp_matrix(obj, grasp)
+        x, y = tcp[0, 3], tcp[1, 3]
+        inside = [min(t.size[0] / 2 - abs(x - t.center[0]), t.size[1] / 2 - abs(y - t.center[1]))
+                  for t in self.world.spec.tables
+                  if abs(x - t.center[0]) <= t.size[0] / 2 and abs(y - t.center[1]) <= t.size[1] / 2]
+        return not inside or min(inside) <= ring[1]
 
     # ------------------------------------------------------------ sample-base-position
     def ring(self, obj: str, grasp: Grasp, pose=None) -> tuple[float, float, float, float] | None:

@@ -27,14 +27,17 @@ from treetamp.engine.kinds import Failed, Function, ListFn, Sampler
 from treetamp.world.types import DIRECTIONS, StreamFailure, base_distance
 
 
-def _out(value: Any, blame: bool = True):
-    """A stream's value as engine outputs, a StreamFailure as the engine's Failed. A box in
-    the way is named with its initial pose's object, as scene_problem_text names it: the
-    engine's blame (search/expand.py) then asks for skeletons that move it first.
+def _out(value: Any, blame: bool = False):
+    """A stream's value as engine outputs, a StreamFailure as the engine's Failed.
 
-    `blame=False` for the samplers (a base, a placement): what a sampled pose hits says
-    little about what is in the way, the next sample may well miss it. In one rearrange
-    trial, placements next to a bystander box made skeletons that move it open first."""
+    `blame=True` (sample-grasp only): the box the free-floating hand hits at a grasp is
+    named as in the way, with its initial pose's object as scene_problem_text names it; the
+    engine's blame (search/expand.py) then asks for skeletons that move it first. The hand
+    probe does not depend on any sample, so what it hits closes that side for every base.
+    What a sampled base, placement, IK solution or motion hits says little: the next sample
+    may miss it. Blamed from those, bystander boxes next to an unreachable target opened 52
+    futile set-aside skeletons in one trial (unreachable-0-014), and placements next to a
+    box made skeletons that move it open first in a rearrange one."""
     if isinstance(value, StreamFailure):
         body = value.body if blame else ""
         culprits = (body, f"p-{body}") if body else ()
@@ -51,9 +54,10 @@ def pick_stream_map(streams) -> dict[str, Any]:
     return {
         "sample-grasp-direction": ListFn(lambda o: list(DIRECTIONS),
                                          map=lambda o, d: _out(s.grasp_direction(o, d)), memo=True),
-        "sample-grasp": Function(lambda o, d: _out(s.grasp(o, d)), memo=False, deterministic=True),
+        "sample-grasp": Function(lambda o, d: _out(s.grasp(o, d), blame=True), memo=False,
+                                 deterministic=True),
         "sample-base-position": Sampler(
-            lambda o, p, d, g, seed: _out(s.base_position(o, g, np.asarray(seed, dtype=float), p), False),
+            lambda o, p, d, g, seed: _out(s.base_position(o, g, np.asarray(seed, dtype=float), p)),
             dim=3),
         "plan-free-motion": Function(lambda q1, q2, rng: _out(s.plan_free_motion(q1, q2, rng)),
                                      rng=True, memo=False, cost=_length),
@@ -64,7 +68,7 @@ def pick_stream_map(streams) -> dict[str, Any]:
             lambda o, p, g, q, a, rng, fluents=(): _out(s.plan_arm_motion(q, a, rng)),
             rng=True, memo=False, fluents=True, cost=_length),
         "sample-place-pose": Sampler(
-            lambda o, surface, seed: _out(s.placement(o, surface, np.asarray(seed, dtype=float)), False),
+            lambda o, surface, seed: _out(s.placement(o, surface, np.asarray(seed, dtype=float))),
             dim=3),
         "dist": base_distance,
     }
