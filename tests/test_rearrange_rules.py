@@ -283,3 +283,35 @@ def test_targeted_questions_ask_for_each_blamed_fact_and_for_all_of_them_once():
         assert len(asked) == 3                    # nothing new blamed: nothing asked again
     finally:
         S.replace = orig
+
+
+def test_the_hand_probe_names_the_box_in_front_only_where_moving_it_could_help():
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.scenario import load_scenario, load_scenario_text
+    from treetamp.world.sim import World
+    from treetamp.world.types import Direction, StreamFailure
+
+    world = World(load_scenario("pocket-demo"))
+    try:
+        got = PickStreams(world).grasp("box0", Direction.NX)     # the open side, box1 in front
+        assert isinstance(got, StreamFailure) and got.body == "box1"
+    finally:
+        world.close()
+    far = load_scenario_text("""name: far
+family: unreachable
+robot: {base: [-2.0, 0.0, 0.0]}
+tables:
+  - {name: table1, center: [0.0, 0.0], size: [2.8, 2.8, 0.7]}
+obstacles: []
+boxes:
+  - {name: box0, on: table1, pose: [0.0, 0.0, 0.0], size: [0.05, 0.05, 0.12]}
+  - {name: box1, on: table1, pose: [-0.07, 0.0, 0.0], size: [0.05, 0.05, 0.12]}
+goal: (Holding box0)
+""", "far.yaml")
+    world = World(far)
+    try:
+        got = PickStreams(world).grasp("box0", Direction.NX)
+        # The hand hits box1, but 1.4 m inside the table no base reaches it anyway.
+        assert isinstance(got, StreamFailure) and "box1" in got.detail and got.body == ""
+    finally:
+        world.close()
