@@ -186,6 +186,7 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
         tiers = [placements(spec, False), placements(spec, True)]
         if tiers[0] == tiers[1]:
             tiers = tiers[1:]
+
         def pddl(placeable):
             return parse_problem(scene_problem_text(spec, placeable), domain, f"{spec.name} (goal)", sfile)
 
