@@ -42,6 +42,9 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     opt = instantiate(domain, streams, problem, max_levels=max_levels, decided=decided)
     names = NameMap()
     constants = {t.name: v for t, v in problem.numeric_init if not t.args}
+    # Axioms nothing needs are dropped for the planner and the replay alike: deriving an
+    # unused (On ?o ?s) in every replayed state was a third of a pick problem's skeleton time.
+    replayed = used_axioms(domain, problem.goal)
     planned = used_axioms(bound_foralls(domain, streams), problem.goal)
     guarded, oproblem = guard_goal(planned, optimistic_problem(problem, opt))
     # The planner never sees a problem's name (output.sas has none): one fixed name lets the
@@ -57,7 +60,7 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
                        timeout_s=max(1.0, timeout_s - (time.perf_counter() - start)))
         report.planner_calls += 1
         replay_cache = builder.replay_cache if report.planner_calls > 1 else {}
-        builder = SkeletonBuilder(domain, streams, problem, opt)
+        builder = SkeletonBuilder(replayed, streams, problem, opt)
         builder.replay_cache = replay_cache
         found: list[Skeleton] = []
         rejected: Counter = Counter()
