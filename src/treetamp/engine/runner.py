@@ -53,6 +53,10 @@ class StreamMapRunner:
         self.world = problem.world
         self.world_actions = problem.actions or {}
         self._action_motion = problem.motion_cost == "actions"
+        # The token the world was last restored to, with no stream or action code run since
+        # (a policy's look at a node, then the node's first step): restoring it again is
+        # skipped. None: unknown.
+        self._at = None
         if self.world is not None:
             self._root = (self._root, self.world.save())
 
@@ -81,6 +85,7 @@ class StreamMapRunner:
         got = self._memo.get(key) if kind.memo else None
         if got is None:
             self._restore(state)
+            self._at = None
             try:
                 raw = self._call(step.stream, kind, values, state, bindings, None)
                 raw = [] if raw is None else list(raw)
@@ -101,6 +106,7 @@ class StreamMapRunner:
 
     def run(self, step: Step, bindings: Mapping[str, Any], choice: Any, state, rng) -> Outcome:
         self._restore(state)
+        self._at = None                 # the step's own code may move the world
         if isinstance(step, ActionStep):
             return self._action(step, bindings, state)
         kind = self.p.stream_map[step.stream]
@@ -151,15 +157,16 @@ class StreamMapRunner:
         self._restore(state)
 
     def _restore(self, state) -> None:
-        if self.world is not None:
+        if self.world is not None and state[1] != self._at:
             self.world.restore(state[1])
+            self._at = state[1]
 
     def _after(self, out: Outcome, state, kind) -> Outcome:
         """A successful stream's outcome with its motion cost and the world as it left it."""
         if not out.ok:
             return out
         cost = kind.cost(*out.outputs.values()) if kind.cost is not None and out.outputs else 0.0
-        new_state = (state[0], self.world.save()) if self.world is not None else None
+        new_state = (state[0], self._save()) if self.world is not None else None
         if cost or new_state is not None:
             return Outcome(True, out.outputs, new_state, cost, deterministic=out.deterministic)
         return out
@@ -267,7 +274,13 @@ class StreamMapRunner:
             if isinstance(got, Failed):
                 return Outcome(False, failure=Failure(step.action, got.reason, tuple(step.args), got.detail,
                                                       tuple(got.culprits)))
-        return Outcome(True, state=(new, self.world.save()), motion_cost=motion)
+        return Outcome(True, state=(new, self._save()), motion_cost=motion)
+
+    def _save(self):
+        # Not marked as where the world stands: the step's code ran just before, and a
+        # world's save() need not capture what that code moved for scratch.
+        self._at = None
+        return self.world.save()
 
     def action_cost(self, step: ActionStep, bindings) -> float:
         act = self._actions[step.action]
