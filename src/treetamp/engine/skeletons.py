@@ -14,6 +14,7 @@ to the front of the queue; nothing is dropped from it.
 """
 from __future__ import annotations
 
+import time
 from collections import Counter
 from dataclasses import replace
 from treetamp.lang.ast import And, Atom, Not
@@ -34,6 +35,8 @@ class SkeletonSource:
         self.problem, self.pddl, self.decided = problem, pddl, decided
         self.fluents = fluents            # the initial fluent facts
         self.k, self.max_k, self.max_levels, self.timeout_s = k, max_k, max_levels, timeout_s
+        # Every K* call gets what is left of the budget, not the whole of it again.
+        self.deadline = time.monotonic() + timeout_s
         self.reports: list[SkeletonReport] = []
         self._seen: set[tuple[str, ...]] = set()
         self._asked: set[tuple[str, ...]] = set()
@@ -44,7 +47,8 @@ class SkeletonSource:
 
     def _ask(self, pddl, k: int, max_ask: int = 2000) -> SkeletonReport:
         rep = generate_skeletons(self.problem.domain, self.problem.streams, pddl, k=k,
-                                 max_levels=self.max_levels, timeout_s=self.timeout_s,
+                                 max_levels=self.max_levels,
+                                 timeout_s=max(1.0, self.deadline - time.monotonic()),
                                  decided=self.decided, max_ask=max_ask)
         self.reports.append(rep)
         return rep
