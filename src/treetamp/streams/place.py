@@ -76,8 +76,7 @@ class PlaceStreams(PickStreams):
         """The first body within `gap` of the box at `pose` (its table excepted)."""
         w, cid = self.world, self.world.cid
         body = w.bodies[obj]
-        p.resetBasePositionAndOrientation(body, (pose.x, pose.y, pose.z),
-                                          p.getQuaternionFromEuler((0, 0, pose.yaw)), physicsClientId=cid)
+        w.move_body(obj, (pose.x, pose.y, pose.z), p.getQuaternionFromEuler((0, 0, pose.yaw)))
         lo, hi = p.getAABB(body, physicsClientId=cid)
         pad = gap
         near = {b for b, _ in (p.getOverlappingObjects([v - pad for v in lo], [v + pad for v in hi],
@@ -100,7 +99,7 @@ class PlaceStreams(PickStreams):
             return super().base_hit(q)
         held = w.held
         w.held = None
-        p.resetBasePositionAndOrientation(w.bodies[held[0]], PROBE_PARK, (0, 0, 0, 1), physicsClientId=w.cid)
+        w.move_body(held[0], PROBE_PARK, (0, 0, 0, 1))
         try:
             return super().base_hit(q)
         finally:

@@ -122,6 +122,9 @@ class World(BulletClient):
         self.sizes: dict[str, tuple[float, float, float]] = {}
         self._snapshots: dict[int, _Snapshot] = {}
         self._next_token = 0
+        # Box poses as sync last put them in the simulator; a box moved any other way (the
+        # held one, a placement probe) is dropped from it by move_body, so sync resets it.
+        self._sim_boxes: dict[str, tuple[float, float, float, float]] = {}
         self._build_scene()
         self.base: tuple[float, float, float] = tuple(spec.robot_base)
         self.arm: tuple[float, ...] = R.TUCKED
@@ -203,8 +206,13 @@ class World(BulletClient):
         return m
 
     def set_body_matrix(self, name: str, m: np.ndarray) -> None:
-        p.resetBasePositionAndOrientation(self.bodies[name], tuple(m[:3, 3]), matrix_quat(m[:3, :3]),
-                                          physicsClientId=self.cid)
+        self.move_body(name, tuple(m[:3, 3]), matrix_quat(m[:3, :3]))
+
+    def move_body(self, name: str, pos, quat) -> None:
+        """Move a body for scratch (the logical state is unchanged); sync puts it back. The one
+        way code outside sync may move a box: sync then knows to reset it."""
+        self._sim_boxes.pop(name, None)
+        p.resetBasePositionAndOrientation(self.bodies[name], pos, quat, physicsClientId=self.cid)
 
     def place_held(self, base, arm) -> None:
         """Move the held object (if any) with the hand of a scratch configuration."""
@@ -215,8 +223,15 @@ class World(BulletClient):
     def sync(self) -> None:
         """Put the simulator back at the logical state."""
         self.set_robot(self.base, self.arm, self.fingers)
-        for name, (x, y, z, yaw) in self.box_poses.items():
-            p.resetBasePositionAndOrientation(self.bodies[name], (x, y, z), yaw_quat(yaw), physicsClientId=self.cid)
+        # Only the boxes not already where sync last put them: a reset costs ~3-5 us, and
+        # a search syncs after every stream call and before every step.
+        last = self._sim_boxes
+        for name, pose in self.box_poses.items():
+            if last.get(name) != pose:
+                x, y, z, yaw = pose
+                p.resetBasePositionAndOrientation(self.bodies[name], (x, y, z), yaw_quat(yaw),
+                                                  physicsClientId=self.cid)
+                last[name] = pose
         self.place_held(self.base, self.arm)
 
     # ------------------------------------------------------------ actions on the logical state
