@@ -40,8 +40,9 @@ def placements(spec, aside: bool) -> dict[str, tuple[str, ...]]:
         if f[0] == "on":
             out.setdefault(f[1], []).append(f[2])
     if aside:
+        tables = {t.name for t in spec.tables}
         for b in spec.boxes:
-            if b.on in {t.name for t in spec.tables} and b.on not in out.get(b.name, ()):
+            if b.on in tables and b.on not in out.get(b.name, ()):
                 out.setdefault(b.name, []).append(b.on)
     return {b: tuple(v) for b, v in out.items()}
 

@@ -55,6 +55,12 @@ def _rng(scene: str, obj: str, d: int, seed: int, tag: str = "") -> np.random.Ge
 def to_target_frame(world, obj: str, xyyaw) -> np.ndarray:
     """World base poses (n, 3) -> poses in the frame of box obj (n, 3)."""
     x, y, _, yaw = world.box_poses[obj]
+    return in_box_frame((x, y, yaw), xyyaw)
+
+
+def in_box_frame(box_pose, xyyaw) -> np.ndarray:
+    """World base poses (n, 3) -> poses in the frame of a box at (x, y, yaw)."""
+    x, y, yaw = box_pose
     q = np.asarray(xyyaw, dtype=np.float64).reshape(-1, 3)
     c, s = math.cos(yaw), math.sin(yaw)
     dx, dy = q[:, 0] - x, q[:, 1] - y

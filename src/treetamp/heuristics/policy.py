@@ -31,8 +31,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from treetamp.heuristics import features as F
-from treetamp.heuristics.labels import tcp_in_target
-from treetamp.heuristics.scene_now import in_box_frame, placement_scores, scene_now
+from treetamp.heuristics.labels import in_box_frame, tcp_in_target
+from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
 from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings

@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from treetamp.world.geometry import Solid, gap
-from treetamp.world.goals import surface_rect
+from treetamp.world.goals import surface_rect, table_under
 from treetamp.world.placing import placement_from_seed
 from treetamp.world.scenario import Box
 
@@ -22,13 +22,6 @@ POSE_TOL = 1e-6
 ASIDE_CLEAR = 0.15      # m of room round a box set aside that counts fully
 EDGE_REACH = 0.25       # m from the table edge the arm reaches comfortably (RING from a base)
 HUG = 0.03              # m: in a region, how close to its border (or a box) a placement hugs
-
-
-def _table_under(spec, x: float, y: float, default: str) -> str:
-    for t in spec.tables:
-        if abs(x - t.center[0]) <= t.size[0] / 2 and abs(y - t.center[1]) <= t.size[1] / 2:
-            return t.name
-    return default
 
 
 def scene_now(world, place=None):
@@ -48,19 +41,9 @@ def scene_now(world, place=None):
             boxes.append(b)
             continue
         changed = True
-        boxes.append(Box(b.name, _table_under(spec, x, y, b.on), (x, y, yaw), b.size))
+        under = table_under(spec, x, y)
+        boxes.append(Box(b.name, under.name if under else b.on, (x, y, yaw), b.size))
     return replace(spec, boxes=tuple(boxes)) if changed else spec
-
-
-def in_box_frame(box_pose, xyyaw) -> np.ndarray:
-    """World base poses (n, 3) -> poses in the frame of a box at (x, y, yaw)."""
-    x, y, yaw = box_pose
-    q = np.asarray(xyyaw, dtype=np.float64).reshape(-1, 3)
-    c, s = math.cos(yaw), math.sin(yaw)
-    dx, dy = q[:, 0] - x, q[:, 1] - y
-    out = np.stack([c * dx + s * dy, -s * dx + c * dy, q[:, 2] - yaw], axis=1)
-    out[:, 2] = (out[:, 2] + math.pi) % (2 * math.pi) - math.pi
-    return out
 
 
 def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> np.ndarray:
@@ -94,5 +77,5 @@ def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> n
             out[i] = min(room, ASIDE_CLEAR) / ASIDE_CLEAR * math.exp(-max(0.0, edge - EDGE_REACH) / 0.1)
         else:
             border = min(min(cx - x0, x1 - cx, cy - y0, y1 - cy) for cx, cy in me.corners())
-            out[i] = math.exp(-max(0.0, min(border, room) - 0.0) / HUG)
+            out[i] = math.exp(-max(0.0, min(border, room)) / HUG)
     return out

@@ -17,6 +17,7 @@ import pybullet as p
 from treetamp.streams import grasps as G
 from treetamp.world import robot as R
 from treetamp.world.floor import plan_base_path
+from treetamp.world.goals import table_under
 from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
 from treetamp.world.sim import World, base_matrix, pose_matrix, release_opening
 from treetamp.world.types import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
@@ -91,7 +92,7 @@ class PickStreams:
     def object_matrix(self, obj: str, pose=None) -> np.ndarray:
         """Where the box is for this stream: at a Placement while it is carried there, else
         where it stands now (at this node of the plan: earlier moves included)."""
-        if isinstance(pose, Placement) and self.world.held is not None and self.world.held[0] == obj:
+        if isinstance(pose, Placement) and self.placing(obj):
             m = base_matrix((pose.x, pose.y, pose.yaw))
             m[2, 3] = pose.z
             return m
@@ -167,10 +168,9 @@ class PickStreams:
             return False
         tcp = self.grasp_matrix(obj, grasp)
         x, y = tcp[0, 3], tcp[1, 3]
-        inside = [min(t.size[0] / 2 - abs(x - t.center[0]), t.size[1] / 2 - abs(y - t.center[1]))
-                  for t in self.world.spec.tables
-                  if abs(x - t.center[0]) <= t.size[0] / 2 and abs(y - t.center[1]) <= t.size[1] / 2]
-        return not inside or min(inside) <= ring[1]
+        t = table_under(self.world.spec, x, y)
+        return t is None or min(t.size[0] / 2 - abs(x - t.center[0]),
+                                t.size[1] / 2 - abs(y - t.center[1])) <= ring[1]
 
     # ------------------------------------------------------------ sample-base-position
     def ring(self, obj: str, grasp: Grasp, pose=None) -> tuple[float, float, float, float] | None:

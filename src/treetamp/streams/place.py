@@ -27,6 +27,7 @@ from treetamp.world import robot as R
 from treetamp.world.collision import PROBE_PARK
 from treetamp.world.goals import surface_rect
 from treetamp.world.placing import placement_from_seed
+from treetamp.world.sim import base_matrix
 from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
 from treetamp.world.types import ArmConf, ArmTraj, BaseConf, BaseTraj, Placement, StreamFailure, joint_distance
 
@@ -146,10 +147,10 @@ class PlaceStreams(PickStreams):
         free = lambda c: self.cc.check(base, tuple(c), fingers=fingers) is None   # noqa: E731
         goals = CARRY if holding else (R.TUCKED,)
         last, body = "no posture", ""
-        for goal in goals:
+        for i, goal in enumerate(goals):
             hit = self.cc.check(base, goal, fingers=fingers)
             if hit:
-                last, body = f"posture {goals.index(goal)} hits {hit}", body or hit
+                last, body = f"posture {i} hits {hit}", body or hit
                 continue
             path = self._free_path(np.array(via[-1]), np.array(goal), free, rng)
             if path is None:
@@ -177,9 +178,8 @@ class PlaceStreams(PickStreams):
 
     def _straight_to(self, base, start, target: np.ndarray, fingers: float, ignore) -> tuple | str:
         """Joints reaching `target` from `start` along a free straight joint path, or why not."""
-        from treetamp.world.sim import base_matrix
-
-        local = np.linalg.inv(base_matrix(base)) @ target
+        inv_base = np.linalg.inv(base_matrix(base))
+        local = inv_base @ target
         ik = self.world.ik
         # From the start first (the nearest solution); a short descent can stall at a limit,
         # then halfway first.
@@ -187,7 +187,7 @@ class PlaceStreams(PickStreams):
         if res is None:
             mid = target.copy()
             mid[:3, 3] = (target[:3, 3] + self.world.tcp_matrix(base, start)[:3, 3]) / 2
-            half = ik.solve_once(np.linalg.inv(base_matrix(base)) @ mid, start)
+            half = ik.solve_once(inv_base @ mid, start)
             res = ik.solve_once(local, half.q) if half is not None else None
         if res is None:
             return "no joint solution"

@@ -258,17 +258,17 @@ def generate_scenes(family: str, count: int, seed: int) -> list[SceneSpec]:
     if count < 0:
         raise InputError("count must be >= 0", "<generate>")
     rng = np.random.default_rng(seed)
-    out: list[SceneSpec] = []
-    for i in range(count):
-        name = f"{family}-{seed}-{i:03d}"
-        for _ in range(MAX_TRIES):
-            spec = _one(family, name, rng)
-            if spec is not None and not scene_problems(spec, {}):
-                out.append(spec)
-                break
-        else:
-            raise RuntimeError(f"could not generate a valid {family} scene (seed {seed}, index {i})")
-    return out
+    return [first_valid(lambda name: _one(family, name, rng), f"{family}-{seed}-{i:03d}", family)
+            for i in range(count)]
+
+
+def first_valid(draw, name: str, family: str) -> SceneSpec:
+    """The first of up to MAX_TRIES scenes `draw(name)` makes that passes a file's checks."""
+    for _ in range(MAX_TRIES):
+        spec = draw(name)
+        if spec is not None and not scene_problems(spec, {}):
+            return spec
+    raise RuntimeError(f"could not generate a valid {family} scene ({name})")
 
 
 def write_scenes(specs, out_dir) -> list[Path]:

@@ -47,9 +47,8 @@ import math
 import numpy as np
 
 from treetamp.world.geometry import Solid, planar_penetration
-from treetamp.world.generate import MAX_TRIES, _Builder, _r, _target
+from treetamp.world.generate import _Builder, _r, _target, first_valid
 from treetamp.world.scenario import Box, Obstacle, Region, SceneSpec, Table
-from treetamp.world.checks import scene_problems
 
 PARK = 0.25              # m: side of the square kept free for the blockers
 POCKET_CLEAR = 0.25      # m: other boxes keep this far from the pocket
@@ -179,16 +178,8 @@ def packing_scenes(count: int, seed: int, n_boxes: int | None = None) -> list[Sc
         raise ValueError("n_boxes must be 1..9")
     rng = np.random.default_rng(seed)
     prefix = "packing" if n_boxes is None else f"packing{n_boxes}"
-    out = []
-    for i in range(count):
-        for _ in range(MAX_TRIES):
-            spec = _packing(_Builder(rng), f"{prefix}-{seed}-{i:03d}", n_boxes)
-            if spec is not None and not scene_problems(spec, {}):
-                out.append(spec)
-                break
-        else:
-            raise RuntimeError(f"could not generate a valid packing scene (seed {seed}, index {i})")
-    return out
+    return [first_valid(lambda name: _packing(_Builder(rng), name, n_boxes), f"{prefix}-{seed}-{i:03d}",
+                        "packing") for i in range(count)]
 
 
 # ---------------------------------------------------------------- rearrange

@@ -128,14 +128,20 @@ def on_problem(spec, box: str, x: float, y: float, z_bottom: float, yaw: float, 
     return None
 
 
-def resting_problem(spec, box: str, x: float, y: float, z_bottom: float) -> str | None:
-    """Why the box does not stand on a table top (floating, sunk, or over no table)."""
+def table_under(spec, x: float, y: float):
+    """The table whose top lies under the point (x, y), or None."""
     for t in spec.tables:
         if abs(x - t.center[0]) <= t.size[0] / 2 and abs(y - t.center[1]) <= t.size[1] / 2:
-            top = t.size[2]
-            break
-    else:
+            return t
+    return None
+
+
+def resting_problem(spec, box: str, x: float, y: float, z_bottom: float) -> str | None:
+    """Why the box does not stand on a table top (floating, sunk, or over no table)."""
+    t = table_under(spec, x, y)
+    if t is None:
         return None if abs(z_bottom) <= Z_TOL else f"{box} is over no table"
+    top = t.size[2]
     support = spec.box(box).on
     if support not in {t.name for t in spec.tables} and support != "floor":
         return None                  # it stands on an obstacle (a shelf), as the scene put it
