@@ -118,15 +118,18 @@ def test_fast_path_returns_what_the_subprocess_path_returns(name, cache_home):
     else:
         assert plain.plans
     if name == "pick-3-place":
-        # Pick the target, or set one or both others aside first (in either order): a box
-        # set down is never picked up again where it stands, so the space ends at five.
+        # Pick the target, or set one or both others aside first (in either order): a box is
+        # never picked up again where it was just set down, nor set down where it was just
+        # picked up (the Released and Taken guards), so the space ends at five.
         assert len(plain.plans) == 5 and plain.exhausted and len({p.cost for p in plain.plans}) > 1
 
 
 def test_skeletons_are_the_same_on_the_subprocess_path(cache_home, monkeypatch, tmp_path):
-    # Without the rule that a box set down is not picked up again where it stands, K*
-    # returns place-and-pick-again loops that the builder rejects: the doubling loop runs.
+    # Without the guards against shuffling a box (not picked up again where it was just set
+    # down, nor set down where it was just picked up), K* returns place-and-pick-again loops
+    # that the builder rejects: the doubling loop runs.
     text = (PKG / "pick_domain.pddl").read_text().replace("(not (Released ?o ?p))", "")
+    text = text.replace("(not (Taken ?o ?p))", "")
     (tmp_path / "loops.pddl").write_text(text)
     d = load_domain(tmp_path / "loops.pddl")
     s = load_streams(PKG / "pick_stream.pddl", d)

@@ -65,6 +65,7 @@ class _FakeSource:
         self.asked: list[Counter] = []
         self._seen, self._actions, self.reports = set(), set(), []
         self.planner_calls = 0
+        self.deadline = float("inf")
 
     def __next__(self):
         if not self.items:
@@ -106,8 +107,8 @@ def test_blame_before_the_last_tier_is_asked_about_when_it_opens():
 
 # ---------------------------------------------------------------- axioms a goal never needs
 def test_the_on_axiom_is_kept_only_for_goals_that_say_on():
-    from treetamp.planner import pick_files
     from treetamp.lang.ast import Atom
+    from treetamp.tasks.robot import base_files as pick_files
     from treetamp.skeleton.generate import needs_blind, used_axioms
 
     domain, _ = pick_files()

@@ -31,7 +31,8 @@ def _table_gap(a, b) -> float:
 
 
 def test_families_listed():
-    assert FAMILIES == ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing")
+    assert FAMILIES == ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing",
+                        "kitchen")
 
 
 @pytest.mark.parametrize("family", NEW)

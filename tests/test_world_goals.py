@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 from treetamp.errors import InputError
-from treetamp.world.goals import final_problems, on_problem, parse_goal
+from treetamp.world.goals import GoalError, final_problems, goal_problems, on_problem, parse_goal
 from treetamp.world.scenario import load_scenario_text, scene_to_yaml
 
 SCENE = """\
@@ -36,10 +36,30 @@ def bad(text: str) -> InputError:
 def test_goal_forms():
     assert parse_goal("(Holding box1)") == (("holding", "box1"),)
     assert parse_goal(" (and (On a tray) (holding b)) ") == (("on", "a", "tray"), ("holding", "b"))
-    for wrong in ("(Holding)", "(On a)", "(On a b c)", "(Near a b)", "(and)", "(Holding a) x",
-                  "(and (On a b)", "box1", "(or (Holding a))"):
+    assert parse_goal("(Cleaned a)") == (("cleaned", "a"),)      # any ground fact of the task's
+    for wrong in ("(and)", "(Holding a) x", "(and (On a b)", "box1", "(or (Holding a))", "()",
+                  "(On a (b))"):
         with pytest.raises(ValueError):
             parse_goal(wrong)
+    e = pytest.raises(GoalError, parse_goal, "(and (On a b) (or x))").value
+    assert e.offset == 15
+
+
+def test_goal_problems_arity_objects_contradictions():
+    spec = load_scenario_text(SCENE, "scene.yaml")
+
+    def problems(goal, predicates=None):
+        return [m for _, m in goal_problems(dataclasses.replace(spec, goal=goal), predicates)]
+    assert problems("(and (On box1 tray1) (AtPose box2 p-box2))") == []
+    assert "takes 1 argument" in problems("(Holding)")[0]
+    assert "takes 2 argument" in problems("(On box1 tray1 table1)")[0]
+    assert problems("(Near box1 tray1)") == []                        # the task decides
+    assert "unknown predicate 'near'" in problems("(Near box1 tray1)", {"on": 2, "holding": 1})[0]
+    assert "the only pose" in problems("(AtPose box1 p-box2)")[0]
+    assert "both in the hand and standing" in problems("(and (Holding box1) (On box1 tray1))")[0]
+    assert "cannot stand on both" in problems("(and (On box1 tray1) (On box1 table1))")[0]
+    assert problems("(and (On box1 tray1) (On box1 table2))") == []   # the tray is on table2
+    assert "holds one box" in problems("(and (Holding box1) (Holding box2))")[0]
 
 
 def test_regions_load_round_trip_and_name_the_target():
@@ -59,11 +79,11 @@ def test_bad_regions_and_goals_name_the_line():
     e = bad(SCENE.replace("center: [0.1, 1.6], size: [0.3, 0.2]", "center: [0.3, 1.6], size: [0.3, 0.2]"))
     assert e.line == 12 and "reaches off table table2" in e.message
     e = bad(SCENE.replace("(On box1 tray1)", "(On box7 tray1)"))
-    assert e.line == 13 and "unknown box 'box7'" in e.message
+    assert (e.line, e.column) == (13, 12) and "unknown object 'box7'" in e.message
     e = bad(SCENE.replace("(On box1 tray1)", "(On box1 tray9)"))
-    assert e.line == 13 and "unknown surface 'tray9'" in e.message
-    e = bad(SCENE.replace("(and (On box1 tray1) (On box2 table2))", "(Near box1 tray1)"))
-    assert e.line == 13 and "unknown goal fact" in e.message
+    assert e.line == 13 and "unknown object 'tray9'" in e.message
+    e = bad(SCENE.replace("(On box2 table2)", "(On box2 box1)"))
+    assert (e.line, e.column) == (13, 28) and "not a table or region" in e.message
     e = bad(SCENE.replace("size: [0.3, 0.2]", "size: [0.3]"))
     assert e.line == 12 and "region size" in e.message
 

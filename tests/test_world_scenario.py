@@ -107,7 +107,7 @@ def test_robot_start_inside_furniture():
     ("name: blocked-017", "name: [a]", "must be a string"),
     ("family: blocked", "famly: blocked", "unknown field 'famly'"),
     ("size: [0.05, 0.05, 0.12]", "size: [0.05, -0.05, 0.12]", "must be positive"),
-    ("goal: (Holding box1)", "goal: (Holding box9)", "unknown box 'box9'"),
+    ("goal: (Holding box1)", "goal: (Holding box9)", "unknown object 'box9'"),
     ("name: box2", "name: box1", "duplicate name 'box1'"),
     ("robot: {base: [-1.2, 0.0, 0.0]}", "robot: {bse: [-1.2, 0.0, 0.0]}", "unknown field 'bse'"),
     ("{name: box2, on: table1", "{name: box2, on: box1", "boxes move"),

@@ -1,4 +1,6 @@
-"""The `treetamp` command. Exit status: 0 success, 1 no plan, 2 bad input (one message, no traceback)."""
+"""The `treetamp` command. Exit status: 0 success, 1 no plan within the budget (with reasons),
+2 bad input (one line, found before any planning), 3 an internal error (one line naming a log
+file that holds the traceback), 130 interrupted."""
 from __future__ import annotations
 
 import argparse
@@ -8,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from treetamp import cli_args
 from treetamp.errors import InputError
 
 DATA = Path(__file__).parent / "data"
@@ -117,13 +120,9 @@ def cmd_solve(args) -> int:
 
     from treetamp.viz.cli import after_solve, check_replay_options
 
-    if args.time_limit <= 0:
-        raise InputError("--time-limit must be positive", "<command line>")
     check_replay_options(args)      # a bad --gif is bad input: say so before planning
     result = solve(args.scene, policy=args.policy, seed=args.seed, time_limit=args.time_limit,
-                   k=args.k, keep_tree=bool(args.tree))
-    if args.tree:
-        Path(args.tree).write_text(json.dumps(result.tree, indent=1))
+                   k=args.k, keep_tree=bool(args.tree), task=args.task)
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
     else:
@@ -146,8 +145,17 @@ def cmd_solve(args) -> int:
               f"{st['skeletons']} skeletons opened, {st['ik_calls']} IK calls")
         for stream, reasons in result.failure.items():
             print(f"  failed {stream}: " + ", ".join(f"{r} x{n}" for r, n in reasons.items()))
+    if args.tree:                   # after the answer is out: a failed write cannot hide it
+        _write(args.tree, json.dumps(result.tree, indent=1))
     after_solve(args, result, args.scene)   # rendering happens after the timed solve
     return 0 if result.solved else 1
+
+
+def _write(path: str, text: str) -> None:
+    try:
+        Path(path).write_text(text)
+    except OSError as e:
+        raise InputError(f"cannot write file: {e.strerror}", path) from None
 
 
 def _short(v) -> str:
@@ -160,15 +168,38 @@ def cmd_generate(args) -> int:
     if args.family not in FAMILIES:
         raise InputError(f"unknown family {args.family!r}; expected one of {', '.join(FAMILIES)}",
                          "<command line>")
-    if args.count < 1:
-        raise InputError("--count must be at least 1", "<command line>")
-    paths = write_scenes(generate_scenes(args.family, args.count, args.seed), args.out)
+    if args.size is None:
+        specs = generate_scenes(args.family, args.count, args.seed)
+    elif args.family == "kitchen":
+        from treetamp.world.generate_kitchen import MAX_BOXES, kitchen_scenes
+
+        if args.size > MAX_BOXES:
+            raise InputError(f"--size for kitchen is 1..{MAX_BOXES}", "<command line>")
+        specs = kitchen_scenes(args.count, args.seed, args.size)
+    elif args.family == "packing":
+        from treetamp.world.generate_rearrange import packing_scenes
+
+        if args.size > 9:
+            raise InputError("--size for packing is 1..9", "<command line>")
+        specs = packing_scenes(args.count, args.seed, args.size)
+    else:
+        raise InputError(f"family {args.family} takes no --size (kitchen and packing do)", "<command line>")
+    paths = write_scenes(specs, args.out)
     print(f"wrote {len(paths)} scene(s) to {args.out}")
     return 0
 
 
+def cmd_tasks(args) -> int:
+    from treetamp.tasks import registered
+
+    for name, task in registered().items():
+        print(f"{name:10s} {task.description}")
+    print("a task of your own: `treetamp solve SCENE --task path/to/task.py` (docs/GUIDE.md)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="treetamp", description=__doc__)
+    parser = cli_args.OneLineParser(prog="treetamp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("check", help="validate PDDL, stream and scenario files")
@@ -177,19 +208,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("skeletons", help="top-k skeleton plans with their operator plans")
     p.add_argument("files", nargs="*", metavar="DOMAIN STREAM PROBLEM")
-    p.add_argument("-k", type=int, default=10, help="number of distinct skeletons (default 10)")
+    p.add_argument("-k", type=cli_args.positive_int, default=10,
+                   help="number of distinct skeletons (default 10)")
     p.add_argument("--builtin", metavar="NAME", help="use a shipped task instead of files: pick")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_skeletons)
 
-    p = sub.add_parser("solve", help="plan a pick for a scene (built-in name or YAML file)")
+    p = sub.add_parser("solve", help="plan a scene's task on the robot (built-in scene name or YAML file)")
     p.add_argument("scene")
+    p.add_argument("--task", metavar="NAME|PATH",
+                   help="the task to solve (default: the scene's `task:`, else pick); "
+                        "`treetamp tasks` lists them; a path names a task module or folder")
     p.add_argument("--policy", default="learned", help="learned (default) or random")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
-    p.add_argument("-k", type=int, default=10, help="skeletons to generate (default 10)")
+    p.add_argument("--seed", type=cli_args.seed, default=0)
+    p.add_argument("--time-limit", type=cli_args.positive_float, default=60.0, metavar="S")
+    p.add_argument("-k", type=cli_args.positive_int, default=10, help="skeletons to generate (default 10)")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--tree", metavar="FILE", help="write the final search tree as JSON")
+    p.add_argument("--tree", metavar="FILE", type=cli_args.out_file,
+                   help="write the final search tree as JSON")
     from treetamp.viz.cli import add_tree_parser, attach_replay_options
     from treetamp.viz.features_plot import add_features_parser
 
@@ -207,30 +243,46 @@ def build_parser() -> argparse.ArgumentParser:
     add_train_parser(sub)
     add_eval_parser(sub)
 
+    p = sub.add_parser("tasks", help="list the registered tasks")
+    p.set_defaults(func=cmd_tasks)
+
     p = sub.add_parser("generate", help="write random scenes of a family")
     p.add_argument("family")
-    p.add_argument("--count", type=int, default=20)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True)
+    p.add_argument("--size", type=cli_args.positive_int, metavar="N",
+                   help="boxes to handle, for the families that take it (kitchen: 1-4, "
+                        "packing: 1-9)")
+    p.add_argument("--count", type=cli_args.positive_int, default=20)
+    p.add_argument("--seed", type=cli_args.seed, default=0)
+    p.add_argument("--out", required=True, type=cli_args.out_dir)
     p.set_defaults(func=cmd_generate)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = ["treetamp", *(sys.argv[1:] if argv is None else argv)]   # recorded by bench
+    from treetamp.entry import CRASHED, crash_report, interrupted, sigint_seen
+
+    command = ["treetamp", *(sys.argv[1:] if argv is None else argv)]
     try:
+        try:
+            args = build_parser().parse_args(argv)   # every argument checked here: exit 2
+        except SystemExit as e:                      # --help (0) or one line of bad input (2)
+            return e.code if isinstance(e.code, int) else 2
+        args.argv = command                          # recorded by bench
         return args.func(args)
     except InputError as e:
         print(str(e), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        return 130
+        return interrupted()
     except BrokenPipeError:           # `treetamp ... | head`: the reader left, not an error
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except Exception as e:  # noqa: BLE001 - a bug: one line here, the traceback in a log file
+        if sigint_seen():             # a Ctrl-C that some library turned into another error
+            return interrupted()
+        print(crash_report(e, command), file=sys.stderr)
+        return CRASHED
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 
-from treetamp.planner import SolveResult, check_policy, load_spec, solve_in
+from treetamp.planner import SolveResult, check_policy, load_spec, resolve_task, solve_in
 from treetamp.search.config import SearchConfig
 
 MAX_VIEWS = 2000            # ~50 kB a view
@@ -29,17 +29,18 @@ class Session:
 
     def solve(self, scene, policy: str = "learned", seed: int = 0, time_limit: float = 60.0,
               k: int = 10, config: SearchConfig | None = None, validate: bool = True,
-              keep_tree: bool = False) -> SolveResult:
-        """As `planner.solve`, in this session's simulator; `scene` as there."""
+              keep_tree: bool = False, task=None) -> SolveResult:
+        """As `planner.solve`, in this session's simulator; `scene` and `task` as there."""
         t0 = time.perf_counter()
         spec = load_spec(scene)
         check_policy(policy)
+        the_task = resolve_task(spec, task)
         world = self._load(spec)
         check = self._checker(spec) if validate else None
         if len(self._views) > MAX_VIEWS:
             self._views.clear()
         return solve_in(world, spec, t0, policy, seed, time_limit, k, config, validate, keep_tree,
-                        check_world=check, views=self._views)
+                        check_world=check, views=self._views, task=the_task)
 
     def _load(self, spec):
         from treetamp.world.client import RELOADS_PER_CLIENT

@@ -29,7 +29,8 @@ def add_bench_parser(sub) -> argparse.ArgumentParser:
         "bench", help="run scenes x policies x repeats, one CSV row per trial",
         description="Benchmark the planner: every scene approached --repeats times with seeds "
                     "from (scene, repeat), every policy on the same trials. Rows are appended "
-                    "to OUT/trials.csv as trials end; --resume runs only what is missing.")
+                    "to OUT/trials.csv as trials end; --resume runs only what is missing. One "
+                    "bench at a time writes to an --out folder (OUT/bench.lock).")
     p.add_argument("--scenes", nargs="+", metavar="FAMILY|DIR|FILE",
                    help="families to generate (open blocked unreachable cluttered; the default "
                         "is all four), folders of *.yaml scene files, or scene files")
@@ -48,7 +49,9 @@ def add_bench_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--trial-timeout", type=float, metavar="S",
                    help="hard limit per trial before its worker is killed (default 2 x "
                         "time limit + 60)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out: what is missing, and once more each trial "
+                        "whose worker crashed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--report", action="store_true", help="write OUT/report.md when done")
     p.add_argument("--out", required=True, metavar="DIR")
@@ -90,7 +93,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.workers is not None and args.backend == "ray":
         raise InputError("--workers is for the local backend; Ray uses the cluster's CPUs", CLI)
     config = bench_config(args)
-    execution = Execution(backend=args.backend, workers=args.workers or default_workers(),
+    # `--workers 0` must reach the check (refused), not fall back to every CPU.
+    workers = default_workers() if args.workers is None else args.workers
+    execution = Execution(backend=args.backend, workers=workers,
                           address=args.address, trial_timeout=args.trial_timeout,
                           resume=args.resume, progress=not args.no_progress)
     # The command as typed, for run.json: main() below records it; under the main cli,

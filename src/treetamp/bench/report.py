@@ -133,7 +133,7 @@ def _run_lines(run: Mapping[str, Any] | None, n_rows: int) -> list[str]:
 
 def build_report(out_dir: str | Path, plots_too: bool = True) -> Path:
     out = Path(out_dir)
-    rows = results.read_rows(out / results.TRIALS)
+    rows = results.current_rows(results.read_rows(out / results.TRIALS))
     if not rows:
         raise InputError("no trials to report (expected a bench folder with trials.csv)", str(out))
     run = results.read_run(out)

@@ -5,6 +5,9 @@ ends, so a run killed at any moment has lost only the trials that were still run
 A kill in the middle of a write can leave a partial last line: it is cut off when the
 file is opened again (that trial simply runs again). Text cells are kept on one
 physical line, so "one line = one row" holds and that repair is safe.
+
+A trial has one row, except one rerun by `--resume` after its worker crashed: the crash row
+stays (what happened is kept) and the later row is the trial's result (`current_rows`).
 """
 from __future__ import annotations
 
@@ -56,6 +59,15 @@ def read_rows(path: str | Path) -> list[dict[str, str]]:
     if missing:
         raise InputError(f"not a trials file: no column {', '.join(missing)}", str(path))
     return list(reader)
+
+
+def current_by_key(rows: Iterable[Mapping[str, str]]) -> dict[TrialKey, Mapping[str, str]]:
+    """Each trial's last row: a rerun after a crash replaces the crash in every count."""
+    return {row_key(r): r for r in rows}
+
+
+def current_rows(rows: Iterable[Mapping[str, str]]) -> list[Mapping[str, str]]:
+    return list(current_by_key(rows).values())
 
 
 class TrialsFile:
@@ -177,6 +189,6 @@ def write_run(out_dir: str | Path, data: Mapping[str, Any]) -> None:
 def invocation(argv: list[str] | None, backend: str, workers: int, address: str | None) -> dict:
     """One entry of run.json's `invocations`: a resumed run keeps the earlier ones."""
     return {"command": argv if argv is not None else sys.argv, "cwd": os.getcwd(),
-            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "backend": backend,
+            "pid": os.getpid(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "backend": backend,
             "workers": workers, "address": address, "machine": machine(),
             "versions": versions(["ray"] if backend == "ray" else [])}

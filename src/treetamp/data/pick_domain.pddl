@@ -2,7 +2,7 @@
 ; Heuristic for Robot Planning". Untyped, in PDDLStream's style: the stream file
 ; certifies the static facts (GraspDir, Grasp, Reach, BaseMotion, Kin, ArmMotion).
 (define (domain pick)
-  (:requirements :strips :equality :negative-preconditions :derived-predicates
+  (:requirements :strips :equality :negative-preconditions :derived-predicates :universal-preconditions
                  :existential-preconditions :action-costs)
   (:predicates
     (Graspable ?o) (Surface ?s) (Placeable ?o ?s)
@@ -11,7 +11,7 @@
     (BaseConf ?q) (AtBase ?q) (Reach ?o ?p ?g ?q)
     (BaseMotion ?q1 ?t ?q2)
     (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t)
-    (HandEmpty) (AtGrasp ?o ?g) (Holding ?o) (CanMove) (On ?o ?s) (Released ?o ?p))
+    (HandEmpty) (AtGrasp ?o ?g) (Holding ?o) (CanMove) (On ?o ?s) (Released ?o ?p) (Taken ?o ?p))
   (:functions (Dist ?q1 ?q2) (ManipCost))
 
   ; A box is on a surface (a table or a region) when it stands at a pose supported there.
@@ -29,15 +29,21 @@
     :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o ?p))
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
     :effect (and (AtGrasp ?o ?g) (Holding ?o) (CanMove) (not (AtPose ?o ?p)) (not (HandEmpty))
+                 (Taken ?o ?p) (forall (?o2 ?p2) (not (Released ?o2 ?p2)))
                  (increase (total-cost) (ManipCost))))
 
-  ; Only sampled placements: putting a box back where it was picked is never progress,
-  ; nor picking a box up again where it was just set down (Released).
+  ; Only sampled placements (and a box's initial pose when a goal wants it back there).
+  ; Two guards keep K*'s answers free of loops that only shuffle a box: no picking a box up
+  ; again where it was just set down (Released), no setting it down where it was just
+  ; picked up (Taken), with nothing else done in between. pick clears Released, place
+  ; clears Taken, and every action a task adds clears both (tasks/robot.py), so a box
+  ; cleaned in a sink is picked up again from there.
   (:action place
     :parameters (?o ?p ?g ?q ?a ?t)
-    :precondition (and (AtGrasp ?o ?g) (PlacePose ?o ?p) (AtBase ?q)
+    :precondition (and (AtGrasp ?o ?g) (PlacePose ?o ?p) (AtBase ?q) (not (Taken ?o ?p))
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
     :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (Released ?o ?p) (not (AtGrasp ?o ?g)) (not (Holding ?o))
+                 (forall (?o2 ?p2) (not (Taken ?o2 ?p2)))
                  (increase (total-cost) (ManipCost))))
 
 )

@@ -9,9 +9,11 @@
 | Test       | `fn(*inputs)` -> bool                  | transition step without outputs           |
 | Cost       | `fn(*inputs)` -> number                | a `:function` value, once its inputs bind |
 
-"outputs" is a tuple with one value per declared output (a stream with one output may
-return the bare value). A generator may yield a list of output tuples (several draws at
-once) or None/[] (nothing this time: that child fails, the next may not). A plain callable
+"outputs" is a tuple with one value per declared output, checked on every call (a wrong
+count is that stream's failure "arity"); a stream with one output may return the bare
+value unless the value is itself a tuple (a tuple is always read as the outputs). A
+generator may yield a list of output tuples (several draws at once) or None/[] (nothing
+this time: that child fails, the next may not). A plain callable
 in a stream map is wrapped by `as_kind`: a test when the stream has no outputs, a
 generator when it is a generator function, else a function.
 """
@@ -118,14 +120,38 @@ def as_kind(value: Any, has_outputs: bool) -> Kind:
     return Function(value)
 
 
+class OutputArity(ValueError):
+    """A stream's answer that is not one value per declared output."""
+
+    def __init__(self, got: str, n: int, tuple_for_one: bool = False) -> None:
+        super().__init__(f"returned {got} for {n} output(s)")
+        self.got, self.n, self.tuple_for_one = got, n, tuple_for_one
+
+    def message(self, stream: str, outputs: tuple[str, ...]) -> str:
+        text = (f"stream {stream!r} returned {self.got} for its {self.n} output"
+                f"{'' if self.n == 1 else 's'} ({' '.join(outputs)})")
+        if self.tuple_for_one:
+            text += ": a tuple is read as the tuple of outputs, so return (value,)"
+        return text
+
+
 def as_outputs(value: Any, n: int) -> tuple | None:
-    """One draw as an output tuple of length n, or None when it is not one."""
+    """One answer as an output tuple of length n; None for None; OutputArity otherwise.
+
+    As in PDDLStream a tuple is always the tuple of outputs (a one-output stream returning a
+    3-tuple is wrong, not a tuple-valued output); a one-output stream may also return its
+    value bare when that value is not a tuple (a list, an array, a dict, a number). A Failed,
+    bare or as a 1-tuple, passes for any n."""
     if value is None:
         return None
-    if isinstance(value, tuple) and len(value) == n:
-        return value
-    if isinstance(value, list) and len(value) == n and n != 1:
-        return tuple(value)
-    if n == 1:
+    if isinstance(value, tuple):
+        if len(value) == n or (len(value) == 1 and isinstance(value[0], Failed)):
+            return value
+        raise OutputArity(f"{len(value)} value{'' if len(value) == 1 else 's'}", n, n == 1)
+    if isinstance(value, Failed) or n == 1:
         return (value,)
-    return None
+    if isinstance(value, list):
+        if len(value) == n:
+            return tuple(value)
+        raise OutputArity(f"a list of {len(value)} value{'' if len(value) == 1 else 's'}", n)
+    raise OutputArity(f"one {type(value).__name__}", n)

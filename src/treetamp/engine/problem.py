@@ -67,11 +67,14 @@ def _parsed(domain, streams) -> tuple[Domain, StreamFile]:
 def make_problem(domain: str | Path | Domain, streams: str | Path | StreamFile | None,
                  init: Iterable[tuple], goal: Any, stream_map: Mapping[str, Any],
                  constants: Mapping[str, Any] | None = None, world: Any = None,
-                 actions: Mapping[str, Any] | None = None, motion_cost: str = "actions") -> Problem:
+                 actions: Mapping[str, Any] | None = None, motion_cost: str = "actions",
+                 lax_init: bool = False) -> Problem:
     """Parse and check a problem; bad input raises InputError naming what is wrong.
 
     `domain` and `streams` are PDDL text, paths, or already parsed. `world` and `actions`
-    are for problems whose streams read a simulator: see engine/runner.py."""
+    are for problems whose streams read a simulator: see engine/runner.py. `lax_init`
+    (PDDLStream's rule, treetamp.pddlstream): an initial fact whose predicate neither file
+    declares is dropped with a warning instead of refused (nothing can read it)."""
     dom, sfile_ast = _parsed(domain, streams)
     dfile = dom.file
     table = ValueTable()
@@ -102,11 +105,12 @@ def make_problem(domain: str | Path | Domain, streams: str | Path | StreamFile |
     objects = tuple(Param(n) for n in table.names() if n not in declared)
     pddl = PddlProblem("engine-problem", dom.name, objects, tuple(atoms), tuple(numeric), goal_f,
                        ("minimize", FuncTerm("total-cost")))
-    _check_predicates(dom, sfile_ast, pddl)
+    pddl, dropped = _check_predicates(dom, sfile_ast, pddl, lax_init)
     kinds, costs = _bind_stream_map(dom, sfile_ast, stream_map)
+    costs = _with_init_values(costs, numeric, table)
     values = {t.name: v for t, v in numeric if not t.args}
     return Problem(dom, sfile_ast, pddl, table, kinds, costs, values,
-                   list(dom.warnings) + list(getattr(sfile_ast, "warnings", ())),
+                   list(dom.warnings) + list(getattr(sfile_ast, "warnings", ())) + dropped,
                    world, dict(actions or {}), motion_cost)
 
 
@@ -122,6 +126,7 @@ def problem_from_pddl(domain: Domain, streams: StreamFile, pddl: PddlProblem,
     for o in pddl.objects:
         table.bind(o.name, (values or {}).get(o.name, o.name))
     kinds, costs = _bind_stream_map(domain, streams, stream_map)
+    costs = _with_init_values(costs, pddl.numeric_init, table)
     consts = {t.name: v for t, v in pddl.numeric_init if not t.args}
     return Problem(domain, streams, pddl, table, kinds, costs, consts, [], world,
                    dict(actions or {}), motion_cost)
@@ -161,13 +166,24 @@ def formula(f: Any, table: ValueTable, scope: set[str], where: str):
     return Atom("=" if head == "=" else head, tuple(term(a) for a in f[1:]))
 
 
-def _check_predicates(domain: Domain, streams: StreamFile, problem: PddlProblem) -> None:
+def _check_predicates(domain: Domain, streams: StreamFile, problem: PddlProblem, lax: bool = False
+                      ) -> tuple[PddlProblem, list[str]]:
+    """The problem with its atoms checked against the declarations; with `lax`, initial facts
+    of undeclared predicates are dropped (with one warning per predicate), as PDDLStream
+    keeps facts no action, axiom or stream reads (pybullet/pr2's `(AConf arm conf)`)."""
     known = dict((p, len(ps)) for p, ps in domain.predicates.items())
     for name, arity in streams.predicate_arities().items():
         known.setdefault(name, arity)
     from treetamp.lang.ast import subformulas
 
-    atoms = list(problem.init) + [a for a in subformulas(problem.goal) if isinstance(a, Atom)]
+    unknown: dict[str, int] = {}
+    if lax:
+        for a in problem.init:
+            if a.predicate not in known and unknown.setdefault(a.predicate, len(a.args)) != len(a.args):
+                raise InputError(f"{a.predicate!r} is used with {unknown[a.predicate]} and with "
+                                 f"{len(a.args)} arguments in the init, as in {a}", "<problem>")
+    atoms = [a for a in problem.init if a.predicate not in unknown]
+    atoms += [a for a in subformulas(problem.goal) if isinstance(a, Atom)]
     for a in atoms:
         if a.predicate == "=":
             continue
@@ -177,11 +193,59 @@ def _check_predicates(domain: Domain, streams: StreamFile, problem: PddlProblem)
         if known[a.predicate] != len(a.args):
             raise InputError(f"{a.predicate!r} takes {known[a.predicate]} arguments, "
                              f"{a} has {len(a.args)}", "<problem>")
+    if not unknown:
+        return problem, []
+    warnings = [f"<init>: warning: {sum(a.predicate == p for a in problem.init)} initial fact(s) "
+                f"({p} ...) use a predicate neither the domain nor the stream file declares; "
+                "nothing can read them, so they are left out" for p in sorted(unknown)]
+    kept = tuple(a for a in problem.init if a.predicate not in unknown)
+    return dataclasses.replace(problem, init=kept), warnings
 
 
-def _bind_stream_map(domain: Domain, streams: StreamFile, stream_map: Mapping[str, Any]
+def _with_init_values(costs: dict[str, Any], numeric, table: ValueTable) -> dict[str, Any]:
+    """Function values the init states, `("=", ("ScanCost", a, b), 3)`: the runner reads a
+    function's value through `costs`, so each such function gets a lookup there (falling
+    back to the stream file's function for arguments the init does not cover)."""
+    given: dict[str, dict[tuple[str, ...], float]] = {}
+    for term, value in numeric:
+        if term.args:
+            given.setdefault(term.name, {})[term.args] = value
+    if not given:
+        return costs
+    out = dict(costs)
+    for name, values in given.items():
+        out[name] = _InitValues(name, values, table, costs.get(name))
+    return out
+
+
+class _InitValues:
+    """`fn(*values)`: the number the init gave the function on those values."""
+
+    def __init__(self, name: str, values: dict, table: ValueTable, fallback=None) -> None:
+        self.name, self.values, self.table, self.fallback = name, values, table, fallback
+
+    def __call__(self, *args):
+        key = tuple(self.table.known(a) for a in args)
+        if key in self.values:
+            return self.values[key]
+        if self.fallback is not None:
+            return self.fallback(*args)
+        raise KeyError(f"the init gives no value for ({self.name} {' '.join(map(str, key))})")
+
+
+def _bind_stream_map(domain: Domain, streams: StreamFile, stream_map: Mapping[str, Any] | None
                      ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The one place a stream name meets its Python callable."""
+    """The one place a stream name meets its Python callable.
+
+    None is an empty map (a problem without streams needs none; PDDLStream accepts it there
+    too). Every name must be a (:stream ...), (:predicate ...) or (:function ...) of the
+    stream file, both ways: PDDLStream ignores extra names, but a misspelt or lost stream
+    would then be found only when the search never calls it."""
+    if stream_map is None:
+        stream_map = {}
+    if not isinstance(stream_map, Mapping):
+        raise InputError(f"the stream map must be a dict from stream names to callables, got "
+                         f"{type(stream_map).__name__} {stream_map!r:.60}", streams.file)
     given = {str(k).lower(): v for k, v in stream_map.items()}
     kinds: dict[str, Any] = {}
     missing = []
@@ -218,4 +282,12 @@ def _bind_stream_map(domain: Domain, streams: StreamFile, stream_map: Mapping[st
         raise InputError("the stream map has no entry for " + ", ".join(repr(m) for m in missing)
                          + "; every (:stream ...), (:predicate ...) and (:function ...) of the "
                          "stream file needs one", streams.file)
+    known = ({s.name for s in streams.streams} | {p.head.predicate for p in streams.predicates}
+             | {f.head.name for f in streams.functions})
+    extra = [str(k) for k in stream_map if str(k).lower() not in known]
+    if extra:
+        raise InputError("the stream map names " + ", ".join(repr(m) for m in extra)
+                         + ", which the stream file does not define (its names: "
+                         + (", ".join(sorted(known)) or "none") + "); remove them or define them",
+                         streams.file)
     return kinds, costs

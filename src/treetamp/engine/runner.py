@@ -8,15 +8,22 @@ for free. A problem may also bring a `world` (anything with save() and restore(t
 a simulator) and `actions` (action name -> callable that applies it to the world): the
 state is then (facts, world token), restored before every step. Nothing here imports a
 simulator.
+
+Every call of user code goes through `_user`: the solve's Budget (a call past the deadline
+is not made, one that overruns it is interrupted: reason "timeout") and, while solves
+overlap, the watch on the global generators (engine/globalrng.py).
 """
 from __future__ import annotations
 
 from typing import Any, Mapping
 
-from treetamp.engine.kinds import Failed, Generator, ListFn, Sampler, Test, as_outputs, repeats
+from treetamp.engine.budget import Budget, StreamTimeout
+from treetamp.engine.globalrng import GlobalGenerators
+from treetamp.engine.kinds import (Failed, Generator, ListFn, OutputArity, Sampler, Test, as_outputs,
+                                   repeats)
 from treetamp.engine.problem import Problem
 from treetamp.lang.ast import ForallEffect, FuncTerm, Increase, Literal, When
-from treetamp.lang.semantics import FactIndex, Objects, fact, successor
+from treetamp.lang.semantics import FactIndex, Objects, fact, is_forall_delete, successor
 from treetamp.search.interfaces import Decision, Failure, Outcome
 from treetamp.skeleton.types import ActionStep, Step, StreamStep, is_placeholder
 
@@ -27,15 +34,19 @@ _LIST = Decision("discrete", dynamic=True)
 class _Draws:
     """One generator on one input: what it gave so far, in order."""
 
-    __slots__ = ("it", "got", "done", "error")
+    __slots__ = ("it", "got", "done", "failure")
 
     def __init__(self, it) -> None:
-        self.it, self.got, self.done, self.error = it, [], False, ""
+        self.it, self.got, self.done = it, [], False
+        self.failure: tuple[str, str] | None = None      # (reason, detail) that ended it
 
 
 class StreamMapRunner:
-    def __init__(self, problem: Problem) -> None:
+    def __init__(self, problem: Problem, budget: Budget | None = None,
+                 generators: GlobalGenerators | None = None) -> None:
         self.p = problem
+        self.budget = budget if budget is not None else Budget()
+        self._generators = generators
         self.table = problem.table
         dom = problem.domain
         self.fluent_predicates = {e.atom.predicate for a in dom.actions for e in _literals(a.effects)}
@@ -45,7 +56,9 @@ class StreamMapRunner:
         # Objects some action could change a fact of: the only ones a failure can blame.
         self.movable = frozenset(a for f in self._root for a in f[1:])
         self._actions = {a.name: a for a in dom.actions}
-        self._plain = {a.name: all(isinstance(e, (Literal, Increase)) for e in a.effects)
+        # Plain: literals, costs and universal deletes of fluents (the place-pick guard's).
+        self._plain = {a.name: all(isinstance(e, (Literal, Increase)) or _fluent_forall_delete(
+                                       e, self.fluent_predicates) for e in a.effects)
                        for a in dom.actions}
         self._objects = None
         self._memo: dict[tuple, Any] = {}       # (stream, input names) -> result
@@ -89,14 +102,13 @@ class StreamMapRunner:
             try:
                 raw = self._call(step.stream, kind, values, state, bindings, None)
                 raw = [] if raw is None else list(raw)
-                got = raw if kind.map is not None else [as_outputs(o, len(step.outputs)) for o in raw]
-                if any(o is None for o in got):
-                    got = Failure(step.stream, "bad-output", tuple(step.inputs),
-                                  f"a list function returns a list of {len(step.outputs)}-tuples")
-                else:
-                    got = _Choices(got, kind.map is not None)
+                got = _Choices(raw if kind.map is not None else self._items(step, raw),
+                               kind.map is not None)
+            except StreamTimeout as exc:      # not kept: the budget, not the inputs, ended it
+                return Failure(step.stream, "timeout", tuple(step.inputs), str(exc))
             except Exception as exc:  # noqa: BLE001 - a crash is this call's failure
-                got = Failure(step.stream, "error", tuple(step.inputs), f"{type(exc).__name__}: {exc}")
+                reason, detail = _why(exc)
+                got = Failure(step.stream, reason, tuple(step.inputs), detail)
             self._memo[key] = got
         if isinstance(got, Failure):
             return got
@@ -113,28 +125,30 @@ class StreamMapRunner:
         values, key = self._inputs(step, bindings, state, kind)
         if isinstance(kind, Generator):
             return self._after(self._draw(step, kind, values, key, int(choice), state, bindings, rng),
-                               state, kind)
+                               state, kind, step)
         if isinstance(kind, ListFn):
             got = self._memo[key]
             item = got.item(choice)
             if kind.map is None:
-                return self._after(self._bound(step, item, values, deterministic=True), state, kind)
+                return self._after(self._bound(step, item, values, deterministic=True), state, kind,
+                                   step)
             try:
-                out = kind.map(*values, item)
+                out = self._user(step.stream, kind.map, *values, item)
             except Exception as exc:  # noqa: BLE001
-                return self._fail(step, values, "error", f"{type(exc).__name__}: {exc}")
-            return self._after(self._bound(step, as_outputs(out, len(step.outputs)), values,
-                                           deterministic=True), state, kind)
+                return self._fail(step, values, *_why(exc))
+            return self._after(self._bound(step, out, values, deterministic=True), state, kind, step)
         if isinstance(kind, Sampler):
             try:
                 out = self._call(step.stream, kind, values + (choice,), state, bindings, rng)
             except Exception as exc:  # noqa: BLE001
-                return self._fail(step, values, "error", f"{type(exc).__name__}: {exc}")
-            return self._after(self._bound(step, as_outputs(out, len(step.outputs)), values), state, kind)
+                return self._fail(step, values, *_why(exc))
+            return self._after(self._bound(step, out, values), state, kind, step)
         got = self._memo.get(key, _MISSING) if kind.memo else _MISSING
         if got is _MISSING:
             try:
                 got = self._call(step.stream, kind, values, state, bindings, rng)
+            except StreamTimeout as exc:      # not memoised: the budget, not the inputs, ended it
+                return self._fail(step, values, "timeout", str(exc))
             except Exception as exc:  # noqa: BLE001
                 got = _Error(f"{type(exc).__name__}: {exc}")
             if kind.memo:
@@ -146,10 +160,9 @@ class StreamMapRunner:
             if isinstance(got, Failed):
                 return self._fail(step, values, got.reason, got.detail, fixed, got.culprits)
             if bool(got) != step.negated:
-                return self._after(Outcome(True, deterministic=fixed), state, kind)
+                return self._after(Outcome(True, deterministic=fixed), state, kind, step)
             return self._fail(step, values, "true" if step.negated else "false", "", fixed)
-        return self._after(self._bound(step, as_outputs(got, len(step.outputs)), values,
-                                       deterministic=fixed), state, kind)
+        return self._after(self._bound(step, got, values, deterministic=fixed), state, kind, step)
 
     # -- the world, when there is one ------------------------------------------------------
     def enter(self, state) -> None:
@@ -161,11 +174,17 @@ class StreamMapRunner:
             self.world.restore(state[1])
             self._at = state[1]
 
-    def _after(self, out: Outcome, state, kind) -> Outcome:
+    def _after(self, out: Outcome, state, kind, step: StreamStep) -> Outcome:
         """A successful stream's outcome with its motion cost and the world as it left it."""
         if not out.ok:
             return out
-        cost = kind.cost(*out.outputs.values()) if kind.cost is not None and out.outputs else 0.0
+        cost = 0.0
+        if kind.cost is not None and out.outputs:
+            try:
+                cost = float(self._user(step.stream, kind.cost, *out.outputs.values()))
+            except Exception as exc:  # noqa: BLE001 - a broken cost= fails the step, not the search
+                reason, detail = _why(exc)
+                return self._fail(step, (), reason, "cost=: " + detail, reason != "timeout")
         new_state = (state[0], self._save()) if self.world is not None else None
         if cost or new_state is not None:
             return Outcome(True, out.outputs, new_state, cost, deterministic=out.deterministic)
@@ -200,37 +219,78 @@ class StreamMapRunner:
             kw["fluents"] = self._fluents(StreamStep(name, (), ()), state, bindings)
         if kind.rng:
             kw["rng"] = rng
-        return kind.fn(*values, **kw)
+        g = self._generators
+        if g is not None and g.watching():
+            return g.call(name, self.budget.call, kind.fn, *values, **kw)
+        return self.budget.call(kind.fn, *values, **kw)      # the hot path: one layer only
+
+    def _user(self, name: str, fn, *args, **kwargs):
+        """A call of user code, kept to the budget (StreamTimeout) and watched while solves overlap."""
+        g = self._generators
+        if g is not None and g.watching():
+            return g.call(name, self.budget.call, fn, *args, **kwargs)
+        return self.budget.call(fn, *args, **kwargs)
+
+    def _items(self, step: StreamStep, raw: list) -> list[tuple]:
+        """A list function's items as output tuples (OutputArity names the first bad one)."""
+        items = []
+        for i, o in enumerate(raw):
+            try:
+                items.append(as_outputs(o, len(step.outputs)))
+            except OutputArity as exc:
+                raise _ArityError(f"item {i} of the list: " + self._arity(step, exc)) from None
+            if items[-1] is None:
+                raise _ArityError(f"item {i} of the list is None: {self._arity_hint(step)}")
+        return items
+
+    def _arity(self, step: StreamStep, exc: OutputArity) -> str:
+        return exc.message(step.stream, self.p.streams.stream(step.stream).outputs)
+
+    def _arity_hint(self, step: StreamStep) -> str:
+        outs = self.p.streams.stream(step.stream).outputs
+        return f"stream {step.stream!r} lists output tuples of {len(outs)} ({' '.join(outs)})"
 
     def _draw(self, step, kind, values, key, index: int, state, bindings, rng) -> Outcome:
         draws = self._memo.get(key)
         if draws is None:
             try:
                 draws = _Draws(iter(self._call(step.stream, kind, values, state, bindings, rng)))
+            except StreamTimeout as exc:
+                return self._fail(step, values, "timeout", str(exc))
             except Exception as exc:  # noqa: BLE001
                 draws = _Draws(iter(()))
-                draws.done, draws.error = True, f"{type(exc).__name__}: {exc}"
+                draws.done, draws.failure = True, _why(exc)
             self._memo[key] = draws
         while len(draws.got) <= index and not draws.done:
             try:
-                item = next(draws.it)
+                item = self._user(step.stream, next, draws.it)
             except StopIteration:
                 draws.done = True
                 break
-            except Exception as exc:  # noqa: BLE001 - a generator that raised is finished
-                draws.done, draws.error = True, f"{type(exc).__name__}: {exc}"
+            except StreamTimeout as exc:
+                if not exc.interrupted:   # never entered: the generator is as it was
+                    return self._fail(step, values, "timeout", str(exc))
+                draws.done, draws.failure = True, ("timeout", str(exc))
+                break
+            except Exception as exc:  # noqa: BLE001 - a generator that raised (or was stopped) is finished
+                draws.done, draws.failure = True, _why(exc)
                 break
             if isinstance(item, list):
                 draws.got.extend(item if item else [None])
             else:
                 draws.got.append(item)
         if index >= len(draws.got):
-            reason, detail = ("error", draws.error) if draws.error else ("exhausted", "")
+            reason, detail = draws.failure or ("exhausted", "")
             return Outcome(False, failure=Failure(step.stream, reason, tuple(step.inputs), detail),
                            deterministic=True, exhausted=True)
-        return self._bound(step, as_outputs(draws.got[index], len(step.outputs)), values)
+        return self._bound(step, draws.got[index], values)
 
-    def _bound(self, step: StreamStep, outs: tuple | None, values, deterministic: bool = False) -> Outcome:
+    def _bound(self, step: StreamStep, answer, values, deterministic: bool = False) -> Outcome:
+        """A stream's answer (checked against its declared outputs) as an Outcome."""
+        try:
+            outs = as_outputs(answer, len(step.outputs))
+        except OutputArity as exc:
+            return self._fail(step, values, "arity", self._arity(step, exc), deterministic)
         if outs is None:
             return self._fail(step, values, "none", "", deterministic)
         if len(outs) == 1 and isinstance(outs[0], Failed):
@@ -250,12 +310,15 @@ class StreamMapRunner:
         try:
             cost = self.action_cost(step, bindings)
         except _CostError as exc:
-            return Outcome(False, failure=Failure(step.action, "cost", tuple(step.args), str(exc)),
-                           deterministic=True)
+            return Outcome(False, failure=Failure(step.action, exc.reason, tuple(step.args), str(exc)),
+                           deterministic=exc.reason != "timeout")
         facts = state[0] if self.world is not None else state
         if self._plain[step.action]:
             adds = {fact(e.atom, subst) for e in act.effects if isinstance(e, Literal) and e.positive}
             dels = {fact(e.atom, subst) for e in act.effects if isinstance(e, Literal) and not e.positive}
+            for e in act.effects:
+                if isinstance(e, ForallEffect):
+                    dels |= _matching(e, subst, facts)
             new = frozenset((facts - dels) | adds)
         else:
             both = FactIndex(set(facts) | self._static.all())
@@ -268,9 +331,9 @@ class StreamMapRunner:
         if apply is not None:
             args = [bindings[a] if is_placeholder(a) else self.table.value(a) for a in step.args]
             try:
-                got = apply(*args)
+                got = self._user(step.action, apply, *args)
             except Exception as exc:  # noqa: BLE001 - a broken world update fails this step
-                got = Failed("error", f"{type(exc).__name__}: {exc}")
+                got = Failed(*_why(exc))
             if isinstance(got, Failed):
                 return Outcome(False, failure=Failure(step.action, got.reason, tuple(step.args), got.detail,
                                                       tuple(got.culprits)))
@@ -303,7 +366,9 @@ class StreamMapRunner:
             if fn is None:
                 raise _CostError(f"no value for ({amount.name}{''.join(' ' + n for n in names)})")
             try:
-                got = float(fn(*values))
+                got = float(self._user(amount.name, fn, *values))
+            except StreamTimeout as exc:
+                raise _CostError(f"{amount.name}: {exc}", "timeout") from None
             except Exception as exc:  # noqa: BLE001
                 raise _CostError(f"{amount.name}: {type(exc).__name__}: {exc}") from None
             self._memo[key] = got
@@ -346,10 +411,42 @@ class _Error:
 
 
 class _CostError(Exception):
-    pass
+    def __init__(self, text: str, reason: str = "cost") -> None:
+        super().__init__(text)
+        self.reason = reason
+
+
+class _ArityError(Exception):
+    """A list function's list with an item that is not an output tuple."""
+
+
+def _why(exc: Exception) -> tuple[str, str]:
+    """(reason, detail) of an exception out of user code."""
+    if isinstance(exc, StreamTimeout):
+        return "timeout", str(exc)
+    if isinstance(exc, _ArityError):
+        return "arity", str(exc)
+    return "error", f"{type(exc).__name__}: {exc}"
 
 
 _MISSING = object()
+
+
+def _fluent_forall_delete(e, fluents) -> bool:
+    return isinstance(e, ForallEffect) and is_forall_delete(e) and all(
+        x.atom.predicate in fluents for x in e.effects)
+
+
+def _matching(e: ForallEffect, subst, facts) -> set:
+    """The facts a universal delete removes: those its literals' patterns match."""
+    out = set()
+    bound = {p.name for p in e.params}
+    for lit in e.effects:
+        pattern = tuple(None if a in bound else subst.get(a, a) for a in lit.atom.args)
+        for f in facts:
+            if f[0] == lit.atom.predicate and all(v is None or v == x for v, x in zip(pattern, f[1:])):
+                out.add(f)
+    return out
 
 
 def _literals(effects):

@@ -11,6 +11,10 @@ goal is a plan of the original, and its cheapest ones are exactly "move b away f
 K* would list them only after many equal-cost detours of the original goal. With two or more
 facts blamed, their conjunction gets a question too ("move both boxes in front"). They go
 to the front of the queue; nothing is dropped from it.
+
+Budget: every K* call gets what is left of the source's deadline (a later tier shares the
+first one's). K* running out of it is no fault: it means "no more skeletons for now", the
+source stops planning and says so (`budget_ended`), and the search reports "time".
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ from collections import Counter
 from dataclasses import replace
 from treetamp.lang.ast import And, Atom, Not
 from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
+from treetamp.skeleton.kstar import PlannerTimeout
 from treetamp.skeleton.types import Skeleton
 
 TARGETED_K = 10
@@ -31,12 +36,14 @@ TARGET_MIN_BLAME = 1
 
 class SkeletonSource:
     def __init__(self, problem, pddl, decided, fluents: frozenset, k: int, max_k: int,
-                 max_levels: int, timeout_s: float) -> None:
+                 max_levels: int, timeout_s: float, deadline: float | None = None) -> None:
+        """`deadline` (time.monotonic()) overrides now + timeout_s: the solve's own end."""
         self.problem, self.pddl, self.decided = problem, pddl, decided
         self.fluents = fluents            # the initial fluent facts
         self.k, self.max_k, self.max_levels, self.timeout_s = k, max_k, max_levels, timeout_s
         # Every K* call gets what is left of the budget, not the whole of it again.
-        self.deadline = time.monotonic() + timeout_s
+        self.deadline = time.monotonic() + timeout_s if deadline is None else deadline
+        self.budget_ended = False         # a K* call ran out of the budget: no more rounds
         self.reports: list[SkeletonReport] = []
         self._seen: set[tuple[str, ...]] = set()
         self._asked: set[tuple[str, ...]] = set()
@@ -46,10 +53,16 @@ class SkeletonSource:
         self._done = False
 
     def _ask(self, pddl, k: int, max_ask: int = 2000) -> SkeletonReport:
-        rep = generate_skeletons(self.problem.domain, self.problem.streams, pddl, k=k,
-                                 max_levels=self.max_levels,
-                                 timeout_s=max(1.0, self.deadline - time.monotonic()),
-                                 decided=self.decided, max_ask=max_ask)
+        """K*'s skeletons for `pddl`; none, and `budget_ended`, when the budget ran out first
+        (a cached answer is still served with no time left: it costs nothing)."""
+        try:
+            rep = generate_skeletons(self.problem.domain, self.problem.streams, pddl, k=k,
+                                     max_levels=self.max_levels,
+                                     timeout_s=self.deadline - time.monotonic(),
+                                     decided=self.decided, max_ask=max_ask)
+        except PlannerTimeout:
+            self.budget_ended = self._done = True
+            rep = SkeletonReport([], planner_calls=1)
         self.reports.append(rep)
         return rep
 
@@ -120,6 +133,10 @@ class SkeletonSource:
     def planner_calls(self) -> int:
         return sum(r.planner_calls for r in self.reports)
 
+    @property
+    def seen(self) -> int:
+        return len(self._seen)
+
 
 class Tiers:
     """Skeleton sources over growing problems, e.g. picking alone, then picking and placing.
@@ -168,6 +185,8 @@ class Tiers:
         src = self.sources[self.active]
         if not hasattr(src, "targeted"):             # a factory: build the tier now
             src = self.sources[self.active] = src()
+        # One budget for all tiers: a tier opened late gets what is left, not a new budget.
+        src.deadline = min(src.deadline, self.sources[0].deadline)
         # A skeleton a smaller tier handed out is not new.
         src._seen, src._actions = self.sources[0]._seen, self.sources[0]._actions
         if self._blame and self.active == len(self.sources) - 1:
@@ -175,6 +194,9 @@ class Tiers:
 
     def ready(self) -> int:
         return len(self._front) + self.sources[self.active].ready()
+
+    def plan_round(self) -> bool:
+        return self.sources[self.active].plan_round()
 
     def targeted(self, blame: Counter) -> list[Skeleton]:
         self._blame = Counter(blame)
@@ -192,6 +214,10 @@ class Tiers:
     @property
     def reports(self) -> list[SkeletonReport]:
         return [r for s in self._built() for r in s.reports]
+
+    @property
+    def budget_ended(self) -> bool:
+        return any(s.budget_ended for s in self._built())
 
     @property
     def planner_calls(self) -> int:

@@ -1,13 +1,16 @@
 """`solve(problem)`: skeletons from K*, bound by the extended tree search through the stream map."""
 from __future__ import annotations
 
-import random
+import math
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
+from treetamp.engine.budget import Budget, check_limits
+from treetamp.engine.globalrng import GlobalGenerators
 from treetamp.engine.kinds import Test
 from treetamp.engine.problem import Problem
 from treetamp.engine.runner import StreamMapRunner
@@ -70,12 +73,21 @@ def decide_real_tests(problem: Problem, runner: StreamMapRunner):
 
 def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_limit: float = 60.0,
           k: int = 5, config: SearchConfig | None = None, max_levels: int = 8,
-          max_k: int = 160) -> Solution:
+          max_k: int = 160, skeletons: Any = None, started: float | None = None,
+          stop: Callable[[], bool] | None = None) -> Solution:
     """Plan `problem`: the first plan the search binds completely, or None with the reasons.
 
     `seed` seeds this solve's tree and, for streams that draw from `random` / `numpy.random`
-    themselves, those global generators too (their states are put back afterwards); None
-    leaves the globals alone.
+    themselves, those global generators too when no other solve is running (their states are
+    put back afterwards; engine/globalrng.py); None leaves the globals alone. A stream call
+    still running at the time limit is interrupted in the main thread (engine/budget.py).
+    Limits out of range raise SolveArgumentError (an InputError and a ValueError) first.
+
+    `skeletons(problem, pddl, decided, fluents, k, max_k, max_levels, budget_s)` builds the
+    skeleton source (default: one SkeletonSource over the problem; the robot passes its
+    tiers). `started` (time.perf_counter()) is when the budget began, if before this call
+    (the robot's scene load counts). `stop()`, checked between iterations, ends the search
+    early (treetamp.pddlstream: a WildOutput brought facts to plan the skeletons with).
     """
     from dataclasses import replace
 
@@ -84,18 +96,19 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
     from treetamp.search.policies import RandomPolicy
     from treetamp.skeleton.generate import generate_skeletons
 
-    t0 = time.perf_counter()
-    saved = (random.getstate(), np.random.get_state()) if seed is not None else None
-    if seed is not None:
-        random.seed(seed)
-        np.random.seed(seed % 2**32)
+    check_limits(time_limit, k, seed, max_k=max_k, max_levels=max_levels)
+    t0 = time.perf_counter() if started is None else started
+    held = ExitStack()
     try:
-        runner = StreamMapRunner(problem)
+        generators = held.enter_context(GlobalGenerators(seed))
+        budget = held.enter_context(Budget(time_limit, start=t0, clock=time.perf_counter))
+        runner = StreamMapRunner(problem, budget, generators)
         decided, extra = decide_real_tests(problem, runner)
         pddl = replace(problem.pddl, init=problem.pddl.init + extra)
         t_eager = time.perf_counter()
-        source = SkeletonSource(problem, pddl, decided, runner.root_facts(), k, max_k, max_levels,
-                                max(1.0, time_limit))
+        make = skeletons or SkeletonSource
+        source = make(problem, pddl, decided, runner.root_facts(), k, max_k, max_levels,
+                      max(1.0, time_limit - (t_eager - t0)))
         source.plan_round()
         t_skel = time.perf_counter()
         if policy == "random" or policy is None:
@@ -103,19 +116,19 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
         elif isinstance(policy, str):
             raise ValueError(f"unknown policy {policy!r}: pass 'random' or a Policy object")
         rng = np.random.default_rng(seed)
+        clock = time.monotonic if stop is None else (
+            lambda: math.inf if stop() else time.monotonic())
         result = search(source, runner, policy, rng, config or SearchConfig(),
-                        time_limit=max(0.0, time_limit - (t_skel - t0)))
+                        time_limit=max(0.0, time_limit - (t_skel - t0)), clock=clock)
         t_end = time.perf_counter()
     finally:
-        if saved is not None:
-            random.setstate(saved[0])
-            np.random.set_state(saved[1])
+        held.close()
     failures: dict[str, dict[str, int]] = {}
     for (stream, reason), n in sorted(result.failures.items()):
         failures.setdefault(stream, {})[reason] = n
     stats = {"time_s": round(t_end - t0, 4), "skeleton_s": round(t_skel - t_eager, 4),
              "search_s": round(t_end - t_skel, 4), "eager_tests": len(decided),
-             "skeletons": len(source._seen), "planner_calls": source.planner_calls,
+             "skeletons": source.seen, "planner_calls": source.planner_calls,
              "skeletons_opened": result.skeletons_opened,
              "iterations": result.iterations, "nodes": result.nodes,
              "stream_calls": sum(runner.calls.values()), "calls": dict(sorted(runner.calls.items()))}
@@ -132,7 +145,8 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
     for step, _args in result.plan:
         plan.append(PlanAction(step.action, tuple(value(a) for a in step.args)))
         cost += runner.action_cost(step, b)
-    facts = []
+    # The true eager tests' facts too: preconditions may rest on them (a CFree of two real poses).
+    facts = [(a.predicate,) + tuple(value(x) for x in a.args) for a in extra]
     for op in result.skeleton.operators:
         if isinstance(op, StreamStep) and not op.negated:
             facts += [(f[0],) + tuple(value(a) for a in f[1:]) for f in op.certified]

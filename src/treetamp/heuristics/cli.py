@@ -10,35 +10,27 @@ import json
 import sys
 from pathlib import Path
 
+from treetamp.cli_args import fraction, out_dir, seed
+from treetamp.cli_args import positive_int as _positive
 from treetamp.errors import InputError
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
 
 
 def add_datagen_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("datagen", help="generate scenes and label them with the real streams")
     p.add_argument("--families", nargs="+", default=["open", "blocked", "unreachable", "cluttered"])
     p.add_argument("--scenes", type=_positive, help="scenes per family (required unless --recheck-zeros)")
-    p.add_argument("--seed", type=int, help="scene seed: generate_scenes(family, N, seed) (required unless "
+    p.add_argument("--seed", type=seed, help="scene seed: generate_scenes(family, N, seed) (required unless "
                    "--recheck-zeros)")
-    p.add_argument("--label-seed", type=int, default=0, help="seed of the labelling streams' generators")
+    p.add_argument("--label-seed", type=seed, default=0, help="seed of the labelling streams' generators")
     p.add_argument("--workers", type=_positive, default=2)
     p.add_argument("--dense-bases", type=_positive, default=None,
                    help="bases of the dense sweep before a 0 direction label (default: all 384)")
     p.add_argument("--dense-ik-tries", type=_positive, default=2, help="IK calls per dense-sweep base")
-    p.add_argument("--out", required=True, help="dataset folder (a re-run resumes it)")
+    p.add_argument("--out", required=True, type=out_dir, help="dataset folder (a re-run resumes it)")
     p.add_argument("--recheck-zeros", metavar="MODELS", default=None,
                    help="instead of labelling: give the 0 labels of the dataset in --out that the models in "
                         "MODELS score above --recheck-threshold the full dense sweep, in place")
-    p.add_argument("--recheck-threshold", type=float, default=0.3)
+    p.add_argument("--recheck-threshold", type=fraction, default=0.3)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_datagen)
     return p
@@ -76,10 +68,10 @@ def _datagen(args) -> int:
 def add_train_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train the direction and base networks (PyTorch, CPU)")
     p.add_argument("data", help="dataset folder from `treetamp datagen`")
-    p.add_argument("--out", required=True, help="folder for heuristics.npz and train_report.json")
+    p.add_argument("--out", required=True, type=out_dir, help="folder for heuristics.npz and train_report.json")
     p.add_argument("--epochs", type=_positive, default=15, help="direction-network epochs")
     p.add_argument("--base-epochs", type=_positive, default=10)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--threads", type=_positive, default=2)
     p.set_defaults(func=_train)
     return p
@@ -100,7 +92,7 @@ def add_eval_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("eval-model", help="label scenes with the simulator and score the networks")
     p.add_argument("--scenes", required=True, help="FAMILY, a folder of scenario files, a file, or a datagen folder")
     p.add_argument("--count", type=_positive, default=10, help="scenes of a FAMILY")
-    p.add_argument("--seed", type=int, default=2000, help="scene seed of a FAMILY (training used 1000)")
+    p.add_argument("--seed", type=seed, default=2000, help="scene seed of a FAMILY (training used 1000)")
     p.add_argument("--models", default=None, help="folder with heuristics.npz (default: the shipped models)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval)

@@ -36,9 +36,15 @@ from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
 from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
+from treetamp.search.policies import RandomPolicy
 from treetamp.world.types import DIRECTIONS, StreamFailure
 
 DEFAULT_THRESHOLD = 0.2
+# The decisions the networks were trained for, by stream name (data/pick_stream.pddl).
+DIRECTION_STREAM = "sample-grasp-direction"
+BASE_STREAM = "sample-base-position"
+PLACE_STREAM = "sample-place-pose"
+_RANDOM = RandomPolicy()
 DEFAULT_CANDIDATES = 128
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
 DETOUR_DISCOUNT = 0.5            # score factor for a base not reachable in a straight line
@@ -77,6 +83,8 @@ class LearnedPolicy:
         self._reach: dict[tuple, np.ndarray] = {}
         self._scenes: dict[tuple, Any] = {}
         self._floor: np.ndarray | None = None     # the floor-standing rectangles, for straight_free
+        spec = world.spec
+        self._surfaces = {t.name for t in spec.tables} | {r.name for r in spec.regions}
 
     # ------------------------------------------------------------ the view of a target
     def scene(self, place=None):
@@ -145,7 +153,10 @@ class LearnedPolicy:
     # ------------------------------------------------------------ the Policy protocol
     def propose(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
                 rng: np.random.Generator) -> Any:
-        if decision.kind == "discrete":
+        # Keyed on the stream, not the decision's shape: a task's own decisions get the
+        # random policy's rule, the networks only the decisions they were trained for.
+        stream = getattr(step, "stream", "")
+        if stream == DIRECTION_STREAM and decision.kind == "discrete":
             ranked = self._rank_directions(step, decision, tried)
             if not ranked:
                 return None
@@ -153,12 +164,17 @@ class LearnedPolicy:
             if best_p < self.threshold and len(tried) > 0:
                 return None                       # prune: the search defers, then asks fallback
             return best
-        if getattr(step, "stream", "") == "sample-place-pose":
+        if stream == PLACE_STREAM and decision.kind == "continuous":
             return self._next_placement(step, decision, tried, rng)
-        return self._next_base(step, decision, bindings, tried, rng)
+        if stream == BASE_STREAM and decision.kind == "continuous":
+            return self._next_base(step, decision, bindings, tried, rng)
+        return _RANDOM.propose(step, decision, bindings, tried, rng)
 
     def fallback(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
                  rng: np.random.Generator) -> Any:
+        if getattr(step, "stream", "") != DIRECTION_STREAM:
+            untried = [c for c in decision.choices if c not in tried]
+            return untried[0] if untried else None
         ranked = self._rank_directions(step, decision, tried)
         return ranked[0][1] if ranked else None
 
@@ -181,6 +197,10 @@ class LearnedPolicy:
         if grasp is None or self.world.kinds.get(obj) != "box" or decision.dim != 3:
             return rng.random(decision.dim)
         place = _placement(step, bindings, obj)
+        if place is not None and place.surface not in self._surfaces:
+            # A task's own pose of the held box (over a cup, not on a table or region): the
+            # base network was never shown such a scene, so no opinion.
+            return rng.random(decision.dim)
         skey, _ = self.scene(place)
         key = (skey, obj, grasp.direction, grasp.pose)
         ranked = self._ranked.get(key)

@@ -28,14 +28,21 @@ def _header(node: SList, reader: Reader, kind: str) -> str:
     return str(reader.symbol(head[1], f"a {kind} name", head))
 
 
-def parse_domain(text: str, file: str = "<domain>") -> Domain:
+def parse_domain(text: str, file: str = "<domain>", base: Domain | None = None) -> Domain:
+    """A domain; with `base`, an extension of it: the text may use base's predicates,
+    functions, types and constants, and the result is base plus what the text adds (an
+    action of the same name replaces base's; axioms add rules)."""
     reader = Reader(file, declare_functions=True)
     node = parse_sexpr(text, file)
     name = _header(node, reader, "domain")
     secs = sections(node, reader, DOMAIN_SECTIONS, "a domain")
-    requirements: list[str] = []
-    types: dict[str, str] = {}
-    constants: tuple[Param, ...] = ()
+    requirements: list[str] = list(base.requirements) if base else []
+    types: dict[str, str] = dict(base.types) if base else {}
+    constants: tuple[Param, ...] = base.constants if base else ()
+    if base is not None:
+        reader.predicates.update(base.predicates)
+        reader.functions.update(base.functions)
+        reader.constants |= {c.name for c in base.constants}
     for sec in secs:
         key = sec[0]
         if key == ":requirements":
@@ -44,12 +51,13 @@ def parse_domain(text: str, file: str = "<domain>") -> Domain:
                 if r not in KNOWN_REQUIREMENTS:
                     raise reader.error(f"unknown requirement {r!r}; expected one of "
                                        f"{', '.join(sorted(KNOWN_REQUIREMENTS))}", r, sec)
-                requirements.append(str(r))
+                if str(r) not in requirements:
+                    requirements.append(str(r))
         elif key == ":types":
             for p in reader.typed_list(sec[1:], False, sec):
                 types[p.name] = p.type
         elif key == ":constants":
-            constants = reader.typed_list(sec[1:], False, sec)
+            constants = constants + reader.typed_list(sec[1:], False, sec)
             reader.constants |= {c.name for c in constants}
         elif key == ":predicates":
             for p in sec[1:]:
@@ -78,6 +86,10 @@ def parse_domain(text: str, file: str = "<domain>") -> Domain:
                 reader.predicates[str(head[0])] = reader.typed_list(head[1:], True, head)
     actions = tuple(_action(sec, reader) for sec in secs if sec[0] == ":action")
     axioms = tuple(_axiom(sec, reader) for sec in secs if sec[0] == ":derived")
+    if base is not None:
+        own = {a.name for a in actions}
+        actions = tuple(a for a in base.actions if a.name not in own) + actions
+        axioms = base.axioms + axioms
     _lax_requirements(reader, requirements, actions, axioms, node)
     return Domain(name, tuple(requirements), types, constants, dict(reader.predicates),
                   dict(reader.functions), actions, axioms, file, tuple(reader.warnings))

@@ -229,7 +229,8 @@ def successor(domain: Domain, name: str, args: Sequence[str], facts: FactIndex,
     action = domain.action(name)
     subst = dict(zip((p.name for p in action.params), args))
     # Derived facts matter only to conditional effects' conditions.
-    conditional = any(isinstance(e, (When, ForallEffect)) for e in action.effects)
+    conditional = any(isinstance(e, When) or (isinstance(e, ForallEffect) and not is_forall_delete(e))
+                      for e in action.effects)
     derived = derive(domain.axioms, facts, objects) if conditional else facts
     adds: list[Fact] = []
     dels: list[Fact] = []
@@ -247,11 +248,21 @@ def _collect(effects, subst, facts, objects, adds, dels) -> None:
         elif isinstance(e, When):
             if holds(e.condition, facts, objects, subst):
                 _collect(e.effects, subst, facts, objects, adds, dels)
+        elif isinstance(e, ForallEffect) and is_forall_delete(e):
+            # `(forall (?x) (not (P ?x)))` deletes what is there: match the facts, do not
+            # enumerate every object tuple (n^k of them).
+            for lit in e.effects:
+                dels.extend(fact(lit.atom, m) for m in match((lit.atom,), facts, dict(subst)))
         elif isinstance(e, ForallEffect):
             for s in assignments(e.params, objects, subst):
                 _collect(e.effects, s, facts, objects, adds, dels)
         elif isinstance(e, Increase):
             continue
+
+
+def is_forall_delete(e: ForallEffect) -> bool:
+    """An unconditional universal delete, such as `(forall (?o ?p) (not (Released ?o ?p)))`."""
+    return all(isinstance(x, Literal) and not x.positive for x in e.effects)
 
 
 def basic_facts(facts: FactIndex, domain: Domain) -> frozenset[Fact]:

@@ -31,7 +31,8 @@ class SearchResult:
 
     `plan` holds (action, argument values): placeholders resolved through `bindings`, real
     objects as their names. `stop_reason`: "solved" (first plan, when the config stops
-    there), "time" (budget spent), "exhausted" (every branch dead and no skeleton left: no
+    there), "time" (budget spent, searching or by a skeleton source whose planner ran out of
+    it: `budget_ended`), "exhausted" (every branch dead and no skeleton left: no
     plan exists within the caps), "max-iterations".
     """
 
@@ -68,6 +69,11 @@ def _descend(node: Node, ex: Expander, config: SearchConfig, path: list[Node]) -
         path.append(node)
         if node.is_terminal:
             return node
+        if node.kind == "skeleton" and node.branch is not None and node.branch.depth_total == 0:
+            # The empty skeleton (the goal holds at the start): open_branch already made its
+            # success terminal, which no expansion or selection would ever reach.
+            node = node.children[0]
+            continue
         nxt: Node | None = None
         if expand_test(node, config):
             nxt = ex.new_child(node)
@@ -209,7 +215,9 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
             if not alive:
                 wider = _widen_caps(root, config, rounds)
                 if wider is None:
-                    stop = "exhausted"
+                    # No skeleton left because K* ran out of the budget is not "no plan
+                    # exists": the budget ended the search.
+                    stop = "time" if getattr(skeletons, "budget_ended", False) else "exhausted"
                     break
                 config, rounds = wider, rounds + 1
                 ex.config = config

@@ -57,7 +57,7 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     heuristic = "blind()" if needs_blind(guarded) else DEFAULT_HEURISTIC
     while True:
         result = top_k(dom_text, prob_text, ask, heuristic=heuristic,
-                       timeout_s=max(1.0, timeout_s - (time.perf_counter() - start)))
+                       timeout_s=timeout_s - (time.perf_counter() - start))
         report.planner_calls += 1
         replay_cache = builder.replay_cache if report.planner_calls > 1 else {}
         builder = SkeletonBuilder(replayed, streams, problem, opt)

@@ -9,11 +9,13 @@ process: it reads one task and exits, and it is the part that honours the timeou
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import time
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import chain
 from pathlib import Path
 
 from treetamp.skeleton import plancache
@@ -37,6 +39,11 @@ class PlannerResult:
 
 class PlannerError(RuntimeError):
     pass
+
+
+class PlannerTimeout(PlannerError):
+    """K* ran out of the time it was given: "no more skeletons for now", not a fault.
+    Callers with a budget (engine.skeletons) catch it and let the budget end the solve."""
 
 
 def _build_dir() -> Path:
@@ -71,17 +78,44 @@ def top_k(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float = 60.0,
     translation is not interrupted by `timeout_s` (it takes milliseconds on pick problems);
     what is left of it bounds the search, as before.
 
-    LM-cut supports neither axioms nor conditional effects; callers pass `blind()` then."""
+    LM-cut supports neither axioms nor conditional effects; callers pass `blind()` then.
+    A cached answer is served whatever `timeout_s`; without one, `timeout_s <= 0` raises
+    PlannerTimeout at once (no time is left to plan in)."""
     key = plancache.make_key(planner_id(), heuristic, k, domain_pddl, problem_pddl)
-    hit = plancache.get(key)
+    hit = plancache.get(key, parse=lambda e: _parse_entry(e, k))
     if hit is not None:
-        plans = tuple(PlannerPlan(float(c), tuple(tuple(a) for a in acts))
-                      for c, acts in hit["plans"])
-        return PlannerResult(plans, bool(hit["exhausted"]), hit["output"], cached=True)
+        return hit
+    if not timeout_s > 0:            # NaN included
+        raise PlannerTimeout("top-k planner had no time left")
     result = _run(domain_pddl, problem_pddl, k, timeout_s, heuristic, in_process=True)
     plancache.put(key, {"plans": [[p.cost, [list(a) for a in p.actions]] for p in result.plans],
-                        "exhausted": result.exhausted, "output": result.output})
+                        "exhausted": result.exhausted, "output": result.output},
+                  value=PlannerResult(result.plans, result.exhausted, result.output, cached=True))
     return result
+
+
+def _parse_entry(entry: dict, k: int) -> PlannerResult | None:
+    """A cached answer as a PlannerResult, if it has exactly the shape `top_k` stores: at most
+    k plans of a finite, non-negative cost and non-empty actions of non-empty names, and
+    `exhausted` as `_run` computes it. None otherwise (the checksum already caught changed
+    bytes; this catches an entry some other code wrote under the same format)."""
+    plans = entry["plans"]
+    if (len(entry) != 3 or type(plans) is not list or len(plans) > k
+            or entry["exhausted"] is not (len(plans) < k) or type(entry["output"]) is not str):
+        return None
+    out, names = [], set()
+    for cost, acts in plans:              # a plan of another length raises: a miss
+        if (type(cost) not in (int, float) or not 0 <= cost < math.inf or type(acts) is not list
+                or (acts and set(map(type, acts)) != {list})):
+            return None
+        actions = tuple(map(tuple, acts))
+        if not all(actions):
+            return None
+        names.update(chain.from_iterable(actions))      # a list among them raises: a miss
+        out.append(PlannerPlan(float(cost), actions))
+    if names and (set(map(type, names)) != {str} or "" in names):
+        return None
+    return PlannerResult(tuple(out), entry["exhausted"], entry["output"], cached=True)
 
 
 def top_k_subprocess(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float = 60.0,
@@ -96,7 +130,8 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
     `plans.json` where it runs."""
     import tempfile       # here, not at the top: a cache hit in a fresh process needs neither
 
-    with tempfile.TemporaryDirectory(prefix="treetamp-kstar-") as tmp:
+    _prune_stale_dirs(Path(tempfile.gettempdir()))
+    with tempfile.TemporaryDirectory(prefix=f"{DIR_PREFIX}{os.getpid()}-") as tmp:
         work = Path(tmp)
         (work / "domain.pddl").write_text(domain_pddl)
         (work / "problem.pddl").write_text(problem_pddl)
@@ -140,6 +175,57 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
     return PlannerResult(tuple(plans), len(plans) < k, out)
 
 
+DIR_PREFIX = "treetamp-kstar-"        # + the owner's pid + "-" + tempfile's suffix
+STALE_AFTER_S = 600.0                 # a folder whose owner cannot be told is stale past this
+SWEEP_EVERY_S = 60.0                  # a process looks for stale folders at most this often
+_swept_at = -math.inf
+
+
+def _prune_stale_dirs(tmp: Path) -> None:
+    """Remove the K* folders a killed process left behind (a SIGKILL skips TemporaryDirectory's
+    cleanup): those whose owner pid is dead, and those without a pid older than STALE_AFTER_S.
+    A live owner's folder is never touched, however old: its call may still be running."""
+    global _swept_at
+    now = time.monotonic()
+    if now - _swept_at < SWEEP_EVERY_S:
+        return
+    _swept_at = now
+    import shutil
+
+    try:
+        entries = [e for e in os.scandir(tmp) if e.name.startswith(DIR_PREFIX)]
+    except OSError:
+        return
+    wall = time.time()
+    for e in entries:
+        try:
+            if not e.is_dir(follow_symlinks=False) or e.stat().st_uid != os.getuid():
+                continue
+            pid = _owner_pid(e.name)
+            stale = (not _alive(pid)) if pid is not None else wall - e.stat().st_mtime > STALE_AFTER_S
+        except OSError:
+            continue
+        if stale:
+            shutil.rmtree(e.path, ignore_errors=True)
+
+
+def _owner_pid(name: str) -> int | None:
+    head = name[len(DIR_PREFIX):].split("-", 1)
+    return int(head[0]) if len(head) == 2 and head[0].isdigit() else None
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True           # someone else's process, or not ours to judge: leave it
+    return True
+
+
 def _translate_in_process(build: Path, work: Path) -> tuple[int, str] | None:
     """(exit code, log) of the translator run here; None when it cannot be imported here,
     and the caller runs its script instead."""
@@ -164,5 +250,5 @@ def _process(cmd: list[str], cwd: Path, stdin: str | None, deadline: float, time
             proc = subprocess.run(cmd, cwd=cwd, stdin=fin, capture_output=True, text=True,
                                   timeout=max(0.1, deadline - time.monotonic()))
     except subprocess.TimeoutExpired as e:
-        raise PlannerError(f"top-k planner ran past {timeout_s:.0f} s") from e
+        raise PlannerTimeout(f"top-k planner ran past {timeout_s:.1f} s") from e
     return proc.returncode, proc.stdout + proc.stderr

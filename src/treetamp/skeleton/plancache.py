@@ -8,8 +8,12 @@ mtime of the planner files actually run (a rebuilt wheel misses). Errors and tim
 stored.
 
 Disk entries live under $XDG_CACHE_HOME/treetamp/kstar (default ~/.cache/treetamp/kstar), one
-small JSON file per key, written atomically so that parallel workers may share it. A file that
-cannot be read or does not carry its own key is a miss. The translator's output.sas is kept
+small JSON file per key, written atomically so that parallel workers may share it. A file is
+never trusted as it stands: it carries its format, its own key and a SHA-256 of its payload's
+exact text, and the caller's shape check (`parse`) runs on it; a file failing any of them is
+a miss, and the answer planned instead overwrites it. So a cache can cost a planner call, never change an
+answer. Temporary files of writes a kill interrupted are removed by a later write (stale
+after TMP_STALE_S). The translator's output.sas is kept
 in memory for a few texts, since the doubling loop asks K* the same question with a larger k.
 TREETAMP_NO_CACHE=1 turns off all of it: memory, disk and output.sas reuse.
 """
@@ -18,20 +22,23 @@ from __future__ import annotations
 import json
 import os
 import threading
+import time
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 try:
     from _sha256 import sha256       # hashlib's OpenSSL binding costs ~2 ms of a cold start
 except ImportError:
     from hashlib import sha256
 
-FORMAT = 1                   # bump when the stored layout or what the key covers changes
+FORMAT = 2                   # bump when the stored layout or what the key covers changes
 MEMORY_ENTRIES = 512
 DISK_ENTRIES = 2000          # past this, a write drops the least recently written tenth
 TRANSLATIONS = 8             # output.sas texts kept for the doubling loop's next call
-_memory: OrderedDict[str, dict[str, Any]] = OrderedDict()
+TMP_PREFIX = ".tmp-"
+TMP_STALE_S = 60.0           # a write takes milliseconds: an older temporary file is litter
+_memory: OrderedDict[str, Any] = OrderedDict()        # key -> what get() returns
 _translations: OrderedDict[str, str] = OrderedDict()
 _memory_lock = threading.Lock()
 
@@ -55,41 +62,84 @@ def make_key(planner_id: str, heuristic: str, k: int, domain: str, problem: str)
     return h.hexdigest()
 
 
-def get(key: str) -> dict[str, Any] | None:
-    """The stored answer for `key` (a JSON-able dict), or None."""
+def checksum(payload_text: str) -> str:
+    return sha256(payload_text.encode()).hexdigest()
+
+
+def _head(key: str) -> str:
+    return f'{{"format": {FORMAT}, "key": "{key}", "sha256": "'
+
+
+def encode(key: str, entry: dict[str, Any]) -> str:
+    """A disk entry: one JSON object whose header names the format, the key and the SHA-256
+    of the payload's exact text, which follows it. The checksum covers the bytes as written,
+    so reading needs no re-serialisation and any change to them is seen."""
+    payload = json.dumps(entry, allow_nan=False)
+    return f'{_head(key)}{checksum(payload)}", "entry": {payload}}}'
+
+
+def decode(key: str, text: str) -> dict[str, Any] | None:
+    """The payload of a disk entry written by `encode` for `key` and unchanged since, else None."""
+    head = _head(key)
+    cut = len(head) + 64
+    mid = '", "entry": '
+    if not (text.startswith(head) and text.startswith(mid, cut) and text.endswith("}")):
+        return None
+    payload = text[cut + len(mid):-1]
+    if checksum(payload) != text[len(head):cut]:
+        return None
+    try:
+        entry = json.loads(payload)
+    except (ValueError, RecursionError):
+        return None
+    return entry if isinstance(entry, dict) else None
+
+
+def get(key: str, parse: Callable[[dict[str, Any]], Any] | None = None) -> Any:
+    """The stored answer for `key`, or None. A disk entry must be intact (`decode`) and pass
+    `parse`, the caller's shape check and conversion: what it returns is what `get` returns
+    and what memory keeps (a memory hit is never parsed again); its None, or an exception,
+    makes the entry a miss. Without `parse`, the payload dict."""
     if not enabled():
         return None
     with _memory_lock:
-        entry = _memory.get(key)
-        if entry is not None:
+        value = _memory.get(key)
+        if value is not None:
             _memory.move_to_end(key)
-            return entry
+            return value
     try:
-        entry = json.loads((cache_dir() / f"{key}.json").read_text())
+        entry = decode(key, (cache_dir() / f"{key}.json").read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(entry, dict) or entry.get("key") != key:
+    if entry is None:
         return None
-    _remember(key, entry)
-    return entry
+    try:
+        value = entry if parse is None else parse(entry)
+    except Exception:            # noqa: BLE001 - a shape check that trips is a failed check
+        return None
+    if value is not None:
+        _remember(key, value)
+    return value
 
 
-def put(key: str, entry: dict[str, Any]) -> None:
+def put(key: str, entry: dict[str, Any], value: Any = None) -> None:
+    """Store `entry` (JSON-able) on disk; memory keeps `value`, what `get(key, parse)` would
+    return for it (default: the entry itself)."""
     if not enabled():
         return
-    entry = {**entry, "key": key}
-    _remember(key, entry)
+    _remember(key, entry if value is None else value)
     import tempfile       # only on a write: a cold hit need not import it
 
     directory = cache_dir()
     try:
+        text = encode(key, entry)
         directory.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".json")
-    except OSError:
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=TMP_PREFIX, suffix=".json")
+    except (OSError, ValueError):
         return           # a read-only disk only costs the reuse, never the answer
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(entry, f)
+            f.write(text)
         os.replace(tmp, directory / f"{key}.json")
     except OSError:
         Path(tmp).unlink(missing_ok=True)
@@ -122,19 +172,32 @@ def clear_memory() -> None:
         _translations.clear()
 
 
-def _remember(key: str, entry: dict[str, Any]) -> None:
+def _remember(key: str, value: Any) -> None:
     with _memory_lock:
-        _memory[key] = entry
+        _memory[key] = value
         _memory.move_to_end(key)
         while len(_memory) > MEMORY_ENTRIES:
             _memory.popitem(last=False)
 
 
 def _prune(directory: Path) -> None:
-    """Bound the disk cache; runs on writes only, which follow a planner call anyway."""
+    """Bound the disk cache and remove the temporary files of writes a kill cut short; runs
+    on writes only, which follow a planner call anyway."""
+    now = time.time()
+    files = []
     try:
-        files = [(e.stat().st_mtime, e.path) for e in os.scandir(directory)
-                 if e.name.endswith(".json") and not e.name.startswith(".")]
+        for e in os.scandir(directory):
+            if e.name.startswith(TMP_PREFIX):
+                try:
+                    if now - e.stat().st_mtime > TMP_STALE_S:
+                        os.unlink(e.path)
+                except OSError:
+                    pass          # gone already, or another worker's to remove
+            elif e.name.endswith(".json") and not e.name.startswith("."):
+                try:
+                    files.append((e.stat().st_mtime, e.path))
+                except OSError:
+                    pass          # another worker pruned it first
     except OSError:
         return
     if len(files) <= DISK_ENTRIES:

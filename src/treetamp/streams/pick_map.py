@@ -74,6 +74,10 @@ def pick_stream_map(streams) -> dict[str, Any]:
     }
 
 
+def _far(a, b) -> bool:
+    return max(abs(x - y) for x, y in zip(a, b)) > 1e-6
+
+
 def pick_actions(world) -> dict[str, Any]:
     """Action name -> its update of the World (arguments as the plan binds them)."""
     def move(q1, q2, traj):
@@ -83,9 +87,11 @@ def pick_actions(world) -> dict[str, Any]:
 
     def stale(traj) -> Failed | None:
         # A motion is planned from the arm as it was at its node; bound again in another
-        # state (a skeleton reusing its fact) it would start somewhere the arm is not.
+        # state (a skeleton reusing its fact) it would start somewhere the arm is not. Ending
+        # where the arm already is (a box set down, then picked up again with the same grasp
+        # and base: clean, then cook) is no motion at all, and tasks/robot.replay_base skips it.
         start = getattr(traj, "path", None)
-        if start and max(abs(a - b) for a, b in zip(start[0], world.arm)) > 1e-6:
+        if start and _far(start[0], world.arm) and _far(start[-1], world.arm):
             return Failed("stale-motion", "the arm motion starts where the arm is not")
         return None
 

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from treetamp import cli_args
 from treetamp.errors import InputError
 
 
@@ -27,8 +28,9 @@ def add_tree_parser(sub: Any) -> argparse.ArgumentParser:
                                    "skeleton branches, decisions with their values, visits, dead "
                                    "branches and their failure reasons, the chosen path.")
     p.add_argument("tree_file", metavar="TREE.json")
-    p.add_argument("--out", required=True, metavar="FILE.png|svg", help="picture to write (by extension)")
-    p.add_argument("--max-nodes", type=int, default=120, metavar="N",
+    p.add_argument("--out", required=True, metavar="FILE.png|svg", type=cli_args.out_file,
+                   help="picture to write (by extension)")
+    p.add_argument("--max-nodes", type=cli_args.positive_int, default=120, metavar="N",
                    help="draw at most N nodes; the rest become per-branch summaries (default 120)")
     p.set_defaults(func=cmd_tree)
     return p
@@ -37,8 +39,6 @@ def add_tree_parser(sub: Any) -> argparse.ArgumentParser:
 def cmd_tree(args: argparse.Namespace) -> int:
     from treetamp.viz.tree_plot import draw_tree, load_tree
 
-    if args.max_nodes < 1:
-        raise InputError("--max-nodes must be at least 1", "<command line>")
     tree = load_tree(args.tree_file)
     info = draw_tree(tree, args.out, max_nodes=args.max_nodes)
     print(f"wrote {args.out}: {info['drawn']} of {info['nodes']} nodes drawn, {info['levels']} levels")
@@ -46,16 +46,16 @@ def cmd_tree(args: argparse.Namespace) -> int:
 
 
 def attach_replay_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--gif", metavar="FILE",
+    parser.add_argument("--gif", metavar="FILE", type=cli_args.out_file,
                         help="replay the validated plan headless into FILE (.gif, or .mp4 with ffmpeg); "
                              "rendered after the solve, not counted in its time")
     parser.add_argument("--gui", action="store_true",
                         help="replay the plan in PyBullet's window (needs a display)")
     parser.add_argument("--gif-size", metavar="WxH", default="320x240", type=_size,
                         help="--gif frame size in pixels (default 320x240)")
-    parser.add_argument("--gif-fps", metavar="FPS", type=float, default=12.5,
+    parser.add_argument("--gif-fps", metavar="FPS", type=cli_args.positive_float, default=12.5,
                         help="--gif frames per second while something moves (default 12.5)")
-    parser.add_argument("--gif-seconds", metavar="S", type=float, default=None,
+    parser.add_argument("--gif-seconds", metavar="S", type=cli_args.positive_float, default=None,
                         help="--gif length at most (default: 6 s for a pick, 4 s more per "
                              "further grasp or release, at most 30 s)")
 

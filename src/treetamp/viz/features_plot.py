@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from treetamp import cli_args
 from treetamp.errors import InputError
 
 
@@ -79,7 +80,7 @@ def add_features_parser(sub):
     p = sub.add_parser("features", help="the object-centred image around the target, with the "
                                         "five predicted direction probabilities")
     p.add_argument("scene", help="built-in scene name or scenario file")
-    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.add_argument("--out", required=True, metavar="FILE.png", type=cli_args.out_file)
     p.add_argument("--target", help="box to look at (default: the goal's box)")
     p.set_defaults(func=cmd_features)
     return p

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from treetamp.world.geometry import Solid, penetration
-from treetamp.world.goals import goal_problems, region_problems
+from treetamp.world.goals import XY_TOL, goal_problems, parse_goal, region_problems, surface_rect
 from treetamp.world.robot import BASE_SIZE
 from treetamp.world.scenario import SceneSpec
 
@@ -75,7 +75,7 @@ def _support_problems(spec: SceneSpec) -> list[Problem]:
                     cur = obstacles[cur].on
     for i, field_, message in region_problems(spec):
         problems.append((("regions", i, field_), message))
-    problems += [(("goal",), m) for m in goal_problems(spec)]
+    problems += [(("goal", off), m) for off, m in goal_problems(spec)]
     return problems
 
 
@@ -128,4 +128,37 @@ def scene_problems(spec: SceneSpec, explicit_z: dict[tuple, float]) -> list[Prob
             break
     if not all(math.isfinite(v) for v in spec.robot_base):
         problems.append((("robot", "base"), "robot base must be finite"))
-    return problems
+    return problems + fit_problems(spec)
+
+
+def footprint_fits(p: float, q: float, a: float, b: float) -> bool:
+    """Whether a p x q rectangle fits inside an a x b one at some rotation (Carver's
+    condition: a long thin box may fit only across the diagonal)."""
+    p, q = max(p, q), min(p, q)
+    a, b = max(a, b), min(a, b)
+    if q > b:
+        return False
+    if p <= a:
+        return True
+    d = p * p + q * q
+    return b >= (2 * p * q * a + (p * p - q * q) * math.sqrt(d - a * a)) / d
+
+
+def fit_problems(spec: SceneSpec) -> list[Problem]:
+    """Goals `(On B S)` that no pose can make true: B's footprint fits S at no yaw (S grown
+    by the goal check's tolerance). Without this the search spends its whole budget."""
+    paths = {r.name: ("regions", i, "size") for i, r in enumerate(spec.regions)}
+    paths.update({t.name: ("tables", i, "size") for i, t in enumerate(spec.tables)})
+    boxes = {b.name: b for b in spec.boxes}
+    out: list[Problem] = []
+    for f in parse_goal(spec.goal):
+        if f[0] != "on" or len(f) != 3 or f[1] not in boxes or f[2] not in paths:
+            continue
+        _, (x0, y0, x1, y1) = surface_rect(spec, f[2])
+        sx, sy, _ = boxes[f[1]].size
+        if not footprint_fits(sx, sy, x1 - x0 + 2 * XY_TOL, y1 - y0 + 2 * XY_TOL):
+            kind = "region" if paths[f[2]][0] == "regions" else "table"
+            out.append((paths[f[2]], f"{kind} {f[2]} ({x1 - x0:.3f} x {y1 - y0:.3f} m) is too small for "
+                                     f"{f[1]} ({sx:.3f} x {sy:.3f} m) at any yaw, and the goal wants "
+                                     f"({' '.join(f)})"))
+    return out

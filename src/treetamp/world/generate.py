@@ -27,7 +27,7 @@ from treetamp.errors import InputError
 from treetamp.world.checks import scene_problems
 from treetamp.world.scenario import Box, Obstacle, Region, SceneSpec, Table, scene_to_yaml
 
-FAMILIES = ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing")
+FAMILIES = ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing", "kitchen")
 REARRANGE_FAMILIES = ("place", "rearrange", "packing")
 MAX_TRIES = 200
 
@@ -190,6 +190,10 @@ def _shelf(b: _Builder, t: Table, x: float, y: float, ang: float, size) -> None:
 
 
 def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
+    if family == "kitchen":
+        from treetamp.world.generate_kitchen import _kitchen
+
+        return _kitchen(_Builder(rng), name, 2)
     if family in REARRANGE_FAMILIES:
         from treetamp.world.generate_rearrange import one_rearrange
 

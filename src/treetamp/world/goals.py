@@ -1,78 +1,184 @@
-"""Scene goals: `(Holding B)`, `(On B S)` and `(and ...)` of them (DESIGN §11).
+"""Scene goals: ground facts of the task's domain over scene objects, alone or in `(and ...)`.
 
-S is a table (its top) or a region (an axis-aligned rectangle on a table top, world
-coordinates, not a collision body). `(On B S)` holds when B rests on S's table, its
-bottom within 5 mm of the top, and its footprint inside S. Pure geometry: the checks of
-a final state take box poses from a World but import no simulator themselves.
+Three predicates have a geometric meaning, checked in the replayed world: `(Holding B)`,
+`(On B S)` (S a table's top or a region: an axis-aligned rectangle on a table top, world
+coordinates, not a collision body; B rests on S's table, its bottom within 5 mm of the top,
+its footprint inside S) and `(AtPose B p-B)` (B back at its initial pose, within 5 mm and
+3 degrees). Any other fact (`(Cleaned B)`) is the task's: checked by replaying the plan's
+symbolic effects. Pure geometry: the checks of a final state take box poses from a World
+but import no simulator themselves.
 """
 from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 
 from treetamp.world.geometry import Solid, penetration
 
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
-FORMS = "(Holding BOX), (On BOX SURFACE) or (and ...) of them"
+FORMS = "a fact such as (On box0 tray) or (and FACT ...)"
 Z_TOL = 0.005          # m: a placed box rests on its table within this
 XY_TOL = 0.001         # m: the footprint may stick out of a region this much (rounding)
 OVERLAP_TOL = 0.002    # m: two boxes interpenetrate when deeper than this
+POSE_TOL = 0.005       # m: (AtPose B p-B) holds within this of the initial position
+YAW_TOL = math.radians(3.0)
+GEOMETRIC = {"holding": 1, "on": 2, "atpose": 2}
+_SHOWN = {"holding": "Holding", "on": "On", "atpose": "AtPose"}
 
-GoalFact = tuple[str, ...]        # ("holding", box) or ("on", box, surface)
+GoalFact = tuple[str, ...]        # (predicate, arg, ...), the predicate lower-cased
+
+
+class GoalError(ValueError):
+    """What is wrong with a goal text, and where in it (a character offset)."""
+
+    def __init__(self, message: str, offset: int = 0) -> None:
+        super().__init__(message)
+        self.offset = offset
+
+
+def show(f: GoalFact) -> str:
+    return "(" + " ".join((_SHOWN.get(f[0], f[0]),) + tuple(f[1:])) + ")"
+
+
+def initial_pose_name(box: str) -> str:
+    """The object the robot's problem gives a box's initial pose: `p-BOX`."""
+    return f"p-{box}"
 
 
 def parse_goal(text: str) -> tuple[GoalFact, ...]:
-    """The goal's facts; ValueError naming what is wrong for any other form."""
-    toks = _TOKEN.findall(text)
+    """The goal's ground facts; GoalError (a ValueError) saying what is wrong and where."""
+    toks = [(m.group(), m.start()) for m in _TOKEN.finditer(text)]
+
+    def at(i: int) -> int:
+        return toks[i][1] if i < len(toks) else len(text)
 
     def fact(start: int) -> tuple[GoalFact, int]:
-        if start + 1 >= len(toks) or toks[start] != "(":
-            raise ValueError(f"expected {FORMS}, got {text.strip()!r}")
-        head = toks[start + 1].lower()
-        if head == "holding":
-            if len(toks) > start + 3 and toks[start + 3] == ")" and toks[start + 2] not in ("(", ")"):
-                return ("holding", toks[start + 2]), start + 4
-            raise ValueError(f"(Holding ...) takes one box, in {text.strip()!r}")
-        if head == "on":
-            if len(toks) > start + 4 and toks[start + 4] == ")" and all(
-                    t not in ("(", ")") for t in toks[start + 2:start + 4]):
-                return ("on", toks[start + 2], toks[start + 3]), start + 5
-            raise ValueError(f"(On ...) takes a box and a surface, in {text.strip()!r}")
-        raise ValueError(f"unknown goal fact {toks[start + 1]!r}: expected {FORMS}")
+        if start + 1 >= len(toks) or toks[start][0] != "(" or toks[start + 1][0] in "()":
+            raise GoalError(f"expected {FORMS}, got {text.strip()!r}", at(start))
+        end = start + 2
+        while end < len(toks) and toks[end][0] not in "()":
+            end += 1
+        if end >= len(toks) or toks[end][0] != ")":
+            raise GoalError(f"expected ')' closing the fact, in {text.strip()!r}", at(end))
+        head = toks[start + 1][0].lower()
+        if head in ("and", "or", "not", "exists", "forall", "imply"):
+            raise GoalError(f"a scene goal is a conjunction of ground facts: {head!r} is "
+                            "not supported here", at(start + 1))
+        return (head,) + tuple(t for t, _ in toks[start + 2:end]), end + 1
 
-    if len(toks) > 1 and toks[0] == "(" and toks[1].lower() == "and":
+    if len(toks) > 1 and toks[0][0] == "(" and toks[1][0].lower() == "and":
         facts, pos = [], 2
-        while pos < len(toks) and toks[pos] != ")":
+        while pos < len(toks) and toks[pos][0] != ")":
             f, pos = fact(pos)
             facts.append(f)
         if pos != len(toks) - 1 or not facts:
-            raise ValueError(f"expected (and FACT ...) with at least one fact, got {text.strip()!r}")
+            raise GoalError(f"expected (and FACT ...) with at least one fact, got {text.strip()!r}",
+                            at(min(pos, len(toks) - 1)))
         return tuple(facts)
     f, pos = fact(0)
     if pos != len(toks):
-        raise ValueError(f"unexpected text after the goal fact in {text.strip()!r}")
+        raise GoalError(f"unexpected text after the goal fact in {text.strip()!r}", at(pos))
     return (f,)
 
 
-def goal_problems(spec) -> list[str]:
-    """What is wrong with the scene's goal: its form, unknown boxes or surfaces."""
+def fact_offsets(text: str) -> list[int]:
+    """Character offset of each fact of a goal (same order as parse_goal's)."""
+    toks = [(m.group(), m.start()) for m in _TOKEN.finditer(text)]
+    first = 2 if len(toks) > 1 and toks[0][0] == "(" and toks[1][0].lower() == "and" else 0
+    return [off for i, (t, off) in enumerate(toks) if t == "(" and i >= first]
+
+
+def scene_objects(spec) -> set[str]:
+    """Every name a goal may use: boxes, their initial poses, tables, regions."""
+    return ({b.name for b in spec.boxes} | {initial_pose_name(b.name) for b in spec.boxes}
+            | {t.name for t in spec.tables} | {r.name for r in spec.regions})
+
+
+def goal_problems(spec, predicates: dict[str, int] | None = None) -> list[tuple[int, str]]:
+    """(character offset in the goal, message) for what is wrong with the scene's goal: its
+    form, unknown predicates (given the task's `predicates`, name -> arity), wrong arity,
+    unknown objects, facts that cannot hold together. Without `predicates` (a scene read
+    before its task is known) only the geometric predicates' arities are checked."""
     try:
         facts = parse_goal(spec.goal)
-    except ValueError as exc:
-        return [str(exc)]
+    except GoalError as exc:
+        return [(exc.offset, str(exc))]
+    offsets = fact_offsets(spec.goal)
     boxes = {b.name for b in spec.boxes}
     surfaces = {t.name for t in spec.tables} | {r.name for r in spec.regions}
+    objects = scene_objects(spec)
+    arity = dict(GEOMETRIC)
+    if predicates is not None:
+        arity = {**{k: v for k, v in arity.items() if k in predicates}, **predicates}
+    out: list[tuple[int, str]] = []
+    good = []
+    for f, off in zip(facts, offsets):
+        shown = show(f)
+        if f[0] not in arity:
+            if predicates is not None:
+                out.append((off, f"unknown predicate {f[0]!r} in goal {shown}; the task's domain "
+                                 f"declares: {', '.join(sorted(arity))}"))
+                continue
+        elif len(f) - 1 != arity[f[0]]:
+            out.append((off, f"{f[0]!r} takes {arity[f[0]]} argument(s), goal {shown} has {len(f) - 1}"))
+            continue
+        for a in f[1:]:
+            if a not in objects:
+                out.append((off, f"goal {shown} names unknown object {a!r} (boxes: "
+                                 f"{', '.join(sorted(boxes)) or 'none'}; surfaces: "
+                                 f"{', '.join(sorted(surfaces)) or 'none'})"))
+                break
+        else:
+            why = _fact_problem(f, boxes, surfaces)
+            if why:
+                out.append((off, f"goal {shown}: {why}"))
+            else:
+                good.append(f)
+    out += [(0, m) for m in contradictions(spec, good)]
+    return out
+
+
+def _fact_problem(f: GoalFact, boxes: set[str], surfaces: set[str]) -> str | None:
+    if f[0] in GEOMETRIC and f[1] not in boxes:
+        return f"{f[1]!r} is not a box"
+    if f[0] == "on" and f[2] not in surfaces:
+        return f"{f[2]!r} is not a table or region"
+    if f[0] == "atpose" and f[2] != initial_pose_name(f[1]):
+        return f"the only pose a scene goal can name for {f[1]} is {initial_pose_name(f[1])}"
+    return None
+
+
+def contradictions(spec, facts) -> list[str]:
+    """Goal facts that cannot all hold at the end: two boxes held, a box held and standing
+    somewhere, a box on two surfaces that share no point."""
     out = []
-    for f in facts:
-        if f[1] not in boxes:
-            out.append(f"goal names unknown box {f[1]!r} (boxes: {', '.join(sorted(boxes)) or 'none'})")
-        if f[0] == "on" and f[2] not in surfaces:
-            out.append(f"goal names unknown surface {f[2]!r} (tables and regions: "
-                       f"{', '.join(sorted(surfaces)) or 'none'})")
     held = [f[1] for f in facts if f[0] == "holding"]
     if len(held) > 1:
         out.append(f"the hand holds one box; the goal wants {', '.join(held)}")
+    standing: dict[str, list[GoalFact]] = {}
+    for f in facts:
+        if f[0] in ("on", "atpose") and len(f) == 3:
+            standing.setdefault(f[1], []).append(f)
+    for box, fs in standing.items():
+        if box in held:
+            out.append(f"the goal wants {box} both in the hand and standing ({' '.join(f[0] for f in fs)})")
+        rects = []
+        for f in fs:
+            if f[0] == "on":
+                try:
+                    rects.append((f[2],) + surface_rect(spec, f[2]))
+                except KeyError:
+                    pass
+        for i, (a, ta, ra) in enumerate(rects):
+            for b, tb, rb in rects[i + 1:]:
+                if ta != tb or not _overlap(ra, rb):
+                    out.append(f"{box} cannot stand on both {a} and {b}")
     return out
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
 def region_problems(spec) -> list[tuple[int, str, str]]:
@@ -128,6 +234,17 @@ def on_problem(spec, box: str, x: float, y: float, z_bottom: float, yaw: float, 
     return None
 
 
+def at_pose_problem(spec, box: str, pose: tuple[float, float, float, float]) -> str | None:
+    """Why the box is not back at its initial pose (None: within 5 mm and 3 degrees)."""
+    b = spec.box(box)
+    x, y, z0, yaw = pose
+    moved = math.dist((x, y, z0), (b.pose[0], b.pose[1], spec.bottom(b)))
+    turn = abs(math.remainder(yaw - b.pose[2], 2 * math.pi))
+    if moved > POSE_TOL or turn > YAW_TOL:
+        return f"{box} is {moved * 1000:.0f} mm and {math.degrees(turn):.1f} deg from where it started"
+    return None
+
+
 def table_under(spec, x: float, y: float):
     """The table whose top lies under the point (x, y), or None."""
     for t in spec.tables:
@@ -160,21 +277,25 @@ def world_box_pose(world, box: str) -> tuple[float, float, float, float]:
 
 
 def final_problems(spec, world) -> list[str]:
-    """Every goal fact checked in the World's final state, and no box interpenetrating
-    another (a box set down onto another, or into a wall)."""
+    """Every geometric goal fact (Holding, On, AtPose) checked in the World's final state,
+    and no box interpenetrating another (a box set down onto another, or into a wall).
+    The task's other facts are checked on the plan's symbolic effects (tasks/replay.py)."""
     out = []
     held = world.held[0] if world.held else None
     for f in parse_goal(spec.goal):
+        if f[0] not in GEOMETRIC:
+            continue
         if f[0] == "holding":
             if held != f[1]:
                 out.append(f"at the end the hand holds {held or 'nothing'}, the goal wants {f[1]}")
-        else:
-            if held == f[1]:
-                out.append(f"{f[1]} is still in the hand, the goal wants it on {f[2]}")
-                continue
-            why = on_problem(spec, f[1], *world_box_pose(world, f[1]), f[2])
-            if why:
-                out.append(f"goal (On {f[1]} {f[2]}) does not hold: {why}")
+            continue
+        if held == f[1]:
+            out.append(f"{f[1]} is still in the hand, the goal wants {show(f)}")
+            continue
+        pose = world_box_pose(world, f[1])
+        why = on_problem(spec, f[1], *pose, f[2]) if f[0] == "on" else at_pose_problem(spec, f[1], pose)
+        if why:
+            out.append(f"goal {show(f)} does not hold: {why}")
     solids = []
     for b in spec.boxes:
         if b.name == held:

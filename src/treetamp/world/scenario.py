@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -25,6 +25,10 @@ import yaml
 from treetamp.errors import InputError
 
 NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
+# Plain scalars such as 1e-9 or 5E3: YAML 1.1 (PyYAML) wants a dot in a float, so it
+# reads them as strings; every other number form is resolved by PyYAML itself. Only plain
+# scalars (style None, or '' from libyaml): a quoted '1e-9' is meant as a string.
+_EXP_NUMBER = re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+$")
 GOAL_RE = re.compile(r"^\(\s*holding\s+([A-Za-z][A-Za-z0-9_\-]*)\s*\)$", re.IGNORECASE)
 
 
@@ -64,6 +68,7 @@ class Region:
     on: str
     center: tuple[float, float]
     size: tuple[float, float]
+    kind: str = ""          # what the task makes of it: "sink", "stove", ... ("" plain)
 
 
 @dataclass(frozen=True)
@@ -77,6 +82,16 @@ class SceneSpec:
     goal: str
     source: str = "<memory>"
     regions: tuple[Region, ...] = ()
+    task: str = ""                       # a registered task's name or a path ("": pick/place)
+    # Where the goal text starts in its file (line, column, quoted), for goal messages.
+    goal_at: tuple[int, int, bool] | None = field(default=None, compare=False)
+
+    def goal_error(self, offset: int, message: str):
+        """An InputError at a character offset of the goal text."""
+        if self.goal_at is None:
+            return InputError(f"goal: {message}", self.source)
+        line, col, quoted = self.goal_at
+        return InputError(message, self.source, line, col + offset + (1 if quoted else 0))
 
     @property
     def target(self) -> str:
@@ -162,10 +177,13 @@ class _Reader:
         return s
 
     def number(self, node: yaml.Node, what: str) -> float:
-        if not isinstance(node, yaml.ScalarNode) or node.tag not in (
+        if isinstance(node, yaml.ScalarNode) and not node.style and _EXP_NUMBER.match(node.value):
+            v = float(node.value)          # 1e-9: a number in YAML 1.2, a string to YAML 1.1
+        elif not isinstance(node, yaml.ScalarNode) or node.tag not in (
                 "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"):
             raise self.error(node, f"{what} must be a number, got {getattr(node, 'value', node)!r}")
-        v = float(self._loader.construct_object(node))
+        else:
+            v = float(self._loader.construct_object(node))
         if not math.isfinite(v):
             raise self.error(node, f"{what} must be finite")
         return v
@@ -206,7 +224,7 @@ def parse_scene(text: str, file: str = "<input>"
         raise InputError("empty scenario file", file)
     nodes: dict[tuple, yaml.Node] = {(): root}
     top = r.mapping(root, "the scene", ("name", "robot", "tables", "boxes", "goal"),
-                    ("family", "obstacles", "regions"))
+                    ("family", "obstacles", "regions", "task"))
     for k, v in top.items():
         nodes[(k,)] = v
     name = r.name(top["name"], "name")
@@ -247,17 +265,21 @@ def parse_scene(text: str, file: str = "<input>"
     boxes = items("boxes", Box)
     regions = []
     for i, rn in enumerate(r.sequence(top["regions"], "regions") if "regions" in top else []):
-        f = r.mapping(rn, f"regions[{i}]", ("name", "on", "center", "size"))
+        f = r.mapping(rn, f"regions[{i}]", ("name", "on", "center", "size"), ("kind",))
         for k, v in f.items():
             nodes[("regions", i, k)] = v
         nodes[("regions", i)] = rn
         size = r.numbers(f["size"], "region size [sx, sy]", (2,))
         _positive(r, f["size"], size, "region size")
         regions.append(Region(r.name(f["name"], "region name"), r.name(f["on"], "table"),
-                              r.numbers(f["center"], "region center [x, y]", (2,)), size))
+                              r.numbers(f["center"], "region center [x, y]", (2,)), size,
+                              r.name(f["kind"], "region kind") if "kind" in f else ""))
     goal = r.string(top["goal"], "goal")
+    task = r.string(top["task"], "task") if "task" in top else ""
+    gm = top["goal"].start_mark
     spec = SceneSpec(name, family, base, tuple(tables), tuple(o for o, _ in obstacles),
-                     tuple(b for b, _ in boxes), goal, file, tuple(regions))
+                     tuple(b for b, _ in boxes), goal, file, tuple(regions), task,
+                     (gm.line + 1, gm.column + 1, top["goal"].style in ("'", '"')))
     # Explicit heights are checked with the geometry, keyed by field path.
     heights = {("obstacles", i): z for i, (_, z) in enumerate(obstacles) if z is not None}
     heights.update({("boxes", i): z for i, (_, z) in enumerate(boxes) if z is not None})
@@ -271,6 +293,9 @@ def load_scenario_text(text: str, file: str = "<input>") -> SceneSpec:
     problems = scene_problems(spec, heights)
     if problems:
         path, message = problems[0]
+        more = f" (and {len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
+        if path[:1] == ("goal",) and len(path) == 2:
+            raise spec.goal_error(path[1], message + more)
         node = None
         for k in range(len(path), -1, -1):        # the deepest node we know for this path
             node = nodes.get(tuple(path[:k]))
@@ -341,9 +366,13 @@ def scene_to_yaml(spec: SceneSpec) -> str:
         lines.append(f"{key}:" if seq else f"{key}: []")
         for o in seq:
             lines.append(f"  - {{name: {o.name}, on: {o.on}, pose: {_vec(o.pose)}, size: {_vec(o.size)}}}")
+    if spec.task:
+        lines.insert(2, f"task: {spec.task}")
     if spec.regions:
         lines.append("regions:")
         for g in spec.regions:
-            lines.append(f"  - {{name: {g.name}, on: {g.on}, center: {_vec(g.center)}, size: {_vec(g.size)}}}")
+            kind = f", kind: {g.kind}" if g.kind else ""
+            lines.append(f"  - {{name: {g.name}, on: {g.on}, center: {_vec(g.center)}, "
+                         f"size: {_vec(g.size)}{kind}}}")
     lines.append(f"goal: '{spec.goal}'" if ":" in spec.goal else f"goal: {spec.goal}")
     return "\n".join(lines) + "\n"

@@ -1,0 +1,181 @@
+"""The robot's base task, which every task extends: drive (`move-free-base`), `pick`, `place`.
+
+Its PDDL is data/pick_domain.pddl and data/pick_stream.pddl; its streams are
+streams/pick_map.py's stream map over the PlaceStreams of a World. What a task adds is
+merged in here (`task_files`), and a scene becomes the task's problem here
+(`problem_text`): boxes at their initial poses `p-BOX`, the robot at q0, one
+`(Placeable BOX SURFACE)` per place a box may be set down, then the task's own facts.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from treetamp.errors import InputError
+from treetamp.lang.ast import Domain, ForallEffect, Literal, Atom, Param, StreamFile
+from treetamp.lang.pddl import load_domain, parse_domain
+from treetamp.lang.streams import load_streams, parse_streams
+from treetamp.tasks.task import Task, register
+from treetamp.world.goals import initial_pose_name, on_problem, parse_goal
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+BASE_ACTIONS = ("move-free-base", "pick", "place")
+
+register(Task(name="pick", description="drive, pick and place boxes: goals (Holding B), "
+                                       "(On B SURFACE), (AtPose B p-B)"))
+
+
+@dataclass
+class Robot:
+    """What a task's stream map and actions get: the planning World, its streams (pick and
+    place samplers, IK, motion; streams/place.py) and the scene."""
+
+    world: Any
+    streams: Any
+    spec: Any
+
+
+@functools.lru_cache(maxsize=1)
+def base_files() -> tuple[Domain, StreamFile]:
+    """The robot's domain and stream file, parsed once per process (frozen data)."""
+    domain = load_domain(DATA / "pick_domain.pddl")
+    return domain, load_streams(DATA / "pick_stream.pddl", domain)
+
+
+def _text(source: str | Path, what: str, task: Task) -> tuple[str, str]:
+    if isinstance(source, Path) or ("(" not in str(source) and Path(str(source)).is_file()):
+        path = Path(source)
+        try:
+            return path.read_text(), str(path)
+        except OSError as exc:
+            raise InputError(f"cannot read the task's {what} file: {exc.strerror}", str(path)) from None
+    return str(source), f"<task {task.name}: {what}>"
+
+
+# The shuffle guards (data/pick_domain.pddl): `place` adds (Released BOX POSE), which the
+# next pick of that box there refuses, and `pick` adds (Taken BOX POSE), which setting it
+# down there refuses, so K* does not fill its answers with loops that only shuffle a box.
+# An action a task adds may be why a box is wanted again (cleaned in the sink, now to the
+# stove), so it clears both when merged.
+_CLEAR_GUARDS = tuple(ForallEffect((Param("?guard-o"), Param("?guard-p")),
+                                   (Literal(Atom(g, ("?guard-o", "?guard-p")), False),))
+                      for g in ("released", "taken"))
+
+
+@functools.lru_cache(maxsize=32)
+def task_files(task: Task) -> tuple[Domain, StreamFile]:
+    """The robot's domain and streams with the task's merged in; InputError (file:line:col)
+    for bad PDDL or an action the task does not say how to replay."""
+    domain, streams = base_files()
+    if task.domain is not None:
+        text, file = _text(task.domain, "domain", task)
+        domain = parse_domain(text, file, base=domain)
+        added = [a for a in domain.actions if a.name not in BASE_ACTIONS]
+        domain = replace(domain, actions=tuple(
+            replace(a, effects=tuple(a.effects) + _CLEAR_GUARDS) if a in added else a
+            for a in domain.actions))
+        missing = [a.name for a in added if a.name not in {k.lower() for k in task.replay}]
+        if missing:
+            raise InputError(f"task {task.name}: no replay for action(s) {', '.join(missing)}; give "
+                             "Task(replay={name: callable}) (tasks.symbolic for an action that "
+                             "moves nothing)", file)
+    if task.streams is not None:
+        text, file = _text(task.streams, "stream", task)
+        extra = parse_streams(text, file, domain)
+        streams = StreamFile(streams.name, streams.streams + extra.streams,
+                             streams.functions + extra.functions, streams.predicates + extra.predicates,
+                             streams.rules + extra.rules, file, streams.warnings + extra.warnings)
+    return domain, streams
+
+
+def placements(spec, aside: bool) -> dict[str, tuple[str, ...]]:
+    """Where each box may be set down: the surfaces the goal puts it on and, with `aside`,
+    the table it stands on (moving it out of the way of another)."""
+    out: dict[str, list[str]] = {}
+    for f in parse_goal(spec.goal):
+        if f[0] == "on":
+            out.setdefault(f[1], []).append(f[2])
+    if aside:
+        tables = {t.name for t in spec.tables}
+        for b in spec.boxes:
+            if b.on in tables and b.on not in out.get(b.name, ()):
+                out.setdefault(b.name, []).append(b.on)
+    return {b: tuple(v) for b, v in out.items()}
+
+
+def problem_text(spec, domain_name: str = "pick", placeable: dict[str, tuple[str, ...]] | None = None,
+                 extra: tuple[str, ...] = ()) -> str:
+    """The problem of a scene: boxes at their initial poses, the robot at q0, a
+    (Placeable BOX SURFACE) fact for each place a box may be set down, and `extra` facts."""
+    placeable = placeable or {}
+    # (AtPose B p-B) goals: B may be set down where it started (put back after moving it).
+    back = {f[1] for f in parse_goal(spec.goal) if f[0] == "atpose"}
+    objects = ["q0"] + [t.name for t in spec.tables] + [r.name for r in spec.regions]
+    facts = ["(BaseConf q0)", "(AtBase q0)", "(HandEmpty)", "(CanMove)", "(= (ManipCost) 1)"]
+    facts += [f"(Surface {t.name})" for t in spec.tables] + [f"(Surface {r.name})" for r in spec.regions]
+    for b in spec.boxes:
+        p = initial_pose_name(b.name)
+        objects += [b.name, p]
+        facts += [f"(Graspable {b.name})", f"(Pose {b.name} {p})", f"(AtPose {b.name} {p})",
+                  f"(Supported {b.name} {p} {b.on})"]
+        bottom = spec.bottom(b)
+        facts += [f"(Supported {b.name} {p} {r.name})" for r in spec.regions
+                  if r.on == b.on and on_problem(spec, b.name, b.pose[0], b.pose[1], bottom, b.pose[2],
+                                                 r.name) is None]
+        facts += [f"(Placeable {b.name} {s})" for s in placeable.get(b.name, ())]
+        if b.name in back:
+            facts.append(f"(PlacePose {b.name} {p})")
+    facts += list(extra)
+    return (f"(define (problem {spec.name})\n  (:domain {domain_name})\n  (:objects {' '.join(objects)})\n"
+            f"  (:init {' '.join(facts)})\n  (:goal {spec.goal})\n  (:metric minimize (total-cost)))\n")
+
+
+def base_conf(base):
+    from treetamp.world.types import BaseConf
+
+    return BaseConf(*map(float, base))
+
+
+def stream_map(robot: Robot, task: Task) -> dict[str, Any]:
+    """The robot's stream map plus the task's (a task's entry replaces the robot's)."""
+    from treetamp.streams.pick_map import pick_stream_map
+
+    out = pick_stream_map(robot.streams)
+    if task.stream_map is not None:
+        out.update(task.stream_map(robot))
+    return out
+
+
+def actions(robot: Robot, task: Task) -> dict[str, Any]:
+    """Action name -> its World update: the robot's, then the task's."""
+    from treetamp.streams.pick_map import pick_actions
+
+    out = pick_actions(robot.world)
+    if task.actions is not None:
+        out.update(task.actions(robot))
+    return out
+
+
+def replay_base(name: str, args, arm) -> tuple[list, Any]:
+    """The motions of a robot action for the validator, and the arm after it. `arm` is the
+    arm's configuration before it (None: unknown). A pick right where the arm already is
+    (a box set down, cleaned, then picked up again with the same grasp) needs no motion."""
+    if name == "move-free-base":
+        traj = args[2]
+        segs = ([traj.stow] if getattr(traj, "stow", None) is not None else []) + [traj]
+        return segs, (traj.stow.path[-1] if getattr(traj, "stow", None) is not None else arm)
+    obj, grasp, conf, traj = args[0], args[2], args[4], args[5]
+    segs = [] if _already_at(traj, arm) else [traj]
+    segs.append(("attach", obj, grasp) if name == "pick" else ("detach", obj))
+    return segs, tuple(getattr(conf, "joints", conf))
+
+
+def _already_at(traj, arm) -> bool:
+    path = getattr(traj, "path", None)
+    if arm is None or not path:
+        return False
+    starts = max(abs(a - b) for a, b in zip(path[0], arm)) <= 1e-6
+    ends = max(abs(a - b) for a, b in zip(path[-1], arm)) <= 1e-6
+    return ends and not starts
