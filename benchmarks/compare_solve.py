@@ -45,7 +45,7 @@ def worker(side: str, fresh: bool = False) -> None:
         t = json.loads(line)
         r = solve(t["path"], policy=t["policy"], seed=t["seed"], time_limit=t["time_limit"])
         out.write(json.dumps({"solved": r.solved, "validated": r.validated, "time_s": r.time_s,
-                              "iterations": r.stats.get("iterations", 0)}) + "\n")
+                              "iterations": r.stats.get("iterations", 0), "plan": r.plan}) + "\n")
         out.flush()
 
 
@@ -114,10 +114,23 @@ def main() -> None:
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     _table(rows, args, "all trials")
+    _same_plans(rows)
     if args.repeats > 1:
         # A session reuses what is a function of the scene alone (K* answers, the learned
         # policy's views): the first visit of each scene shows the cost without that reuse.
         _table([r for r in rows if r["repeat"] == 0], args, "first repeat only")
+
+
+def _same_plans(rows: list[dict]) -> None:
+    """How many trials got the same plan (every action and bound value) on both sides."""
+    by = {}
+    for r in rows:
+        by.setdefault((r["scene"], r["policy"], r["repeat"]), {})[r["side"]] = r
+    pairs = [v for v in by.values() if len(v) == 2]
+    differ = [k for k, v in by.items() if len(v) == 2 and v["old"].get("plan") != v["new"].get("plan")]
+    print(f"\nsame plan on both sides: {len(pairs) - len(differ)}/{len(pairs)} trials")
+    for k in differ[:20]:
+        print(f"  differs: {k[0]} {k[1]} repeat {k[2]}")
 
 
 def _table(rows: list[dict], args, title: str) -> None:

@@ -4,7 +4,7 @@
 (streams, a generator's `next`, list maps, costs, world updates) through `Budget.call`.
 A call that starts after the deadline is not made; one still running at the deadline is
 interrupted in the main thread: a SIGALRM timer, armed once per budget (not per call:
-`setitimer` arm + disarm costs ~1 µs, the guard ~0.45 µs a call), runs a handler that raises
+`setitimer` arm + disarm costs ~1 µs, the guard ~0.3 µs a call), runs a handler that raises
 a private BaseException inside the call, so the stream's own `except Exception` does not
 swallow it; `call` turns it into `StreamTimeout`, that stream's failure. The handler
 re-fires every 50 ms while an expired budget is still inside a call (a stream that
@@ -75,7 +75,7 @@ def check_limits(time_limit: Any, k: Any, seed: Any = None, **more_counts: Any) 
 class Budget:
     """The deadline of one solve; `time_limit=None`: none (calls are still made through it)."""
 
-    __slots__ = ("time_limit", "deadline", "expired", "in_call", "clock", "_timed")
+    __slots__ = ("time_limit", "deadline", "expired", "in_call", "clock", "_timed", "_poll")
 
     def __init__(self, time_limit: float | None = None, start: float | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -86,13 +86,16 @@ class Budget:
         self.expired = False
         self.in_call = 0            # guarded calls of this budget now running (main thread)
         self._timed = False         # registered with the alarm
+        # Read the clock before each call: only without the alarm (another thread), which
+        # would otherwise set `expired` itself.
+        self._poll = self.deadline < math.inf
 
     def left(self) -> float:
         return self.deadline - self.clock()
 
     def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         """`fn(*args, **kwargs)`, or StreamTimeout when the budget ends it."""
-        if self.expired or self.clock() >= self.deadline:
+        if self.expired or (self._poll and self.clock() >= self.deadline):
             self.expired = True
             raise StreamTimeout(f"not called: the time limit ({self.time_limit:g} s) had passed", False)
         try:
@@ -118,7 +121,7 @@ class Budget:
             with _Masked():
                 if _Alarm.enter():
                     _Alarm.stack.append(self)
-                    self._timed = True
+                    self._timed, self._poll = True, False
                     _Alarm.arm()
         return self
 
@@ -126,7 +129,7 @@ class Budget:
         if not self._timed:
             return
         with _Masked():
-            self._timed = False
+            self._timed, self._poll = False, True
             _Alarm.stack[:] = [b for b in _Alarm.stack if b is not self]
             if _Alarm.stack:
                 _Alarm.arm()

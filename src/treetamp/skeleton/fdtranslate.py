@@ -114,6 +114,14 @@ class _Translator:
         return log.getvalue()
 
 
+def reset() -> None:
+    """Forget the imported translator; the next call imports it afresh (after a run that was
+    interrupted part-way, whose module globals are not to be trusted)."""
+    global _state
+    with _lock:
+        _state = None
+
+
 def translate_files(directory: Path, domain_file: Path, problem_file: Path, sas_file: Path
                     ) -> str:
     """Run the translator in `directory` (the wheel's translate/ folder) on the files."""

@@ -11,7 +11,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -74,9 +76,10 @@ def top_k(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float = 60.0,
     """Ask K* for the k cheapest plans: the answer `top_k_subprocess` gives, faster.
 
     The translator runs in this process, and answers are reused from plancache when the exact
-    same question was asked before (TREETAMP_NO_CACHE=1 turns that off). The in-process
-    translation is not interrupted by `timeout_s` (it takes milliseconds on pick problems);
-    what is left of it bounds the search, as before.
+    same question was asked before (TREETAMP_NO_CACHE=1 turns that off). `timeout_s` bounds
+    the whole call: the in-process translation is interrupted at it in the main thread (in
+    another thread it runs to its end: milliseconds on pick problems, seconds on a large
+    set-aside tier), and what is left of it bounds the search binary.
 
     LM-cut supports neither axioms nor conditional effects; callers pass `blind()` then.
     A cached answer is served whatever `timeout_s`; without one, `timeout_s <= 0` raises
@@ -148,7 +151,7 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
             (work / "output.sas").write_text(sas)
             translated = 0, "translator: output.sas of the same text, reused\n"
         elif in_process:
-            translated = _translate_in_process(build, work)
+            translated = _translate_in_process(build, work, deadline, timeout_s)
             if translated is not None and translated[0] == 0:
                 plancache.put_translation(sas_key, (work / "output.sas").read_text())
         if translated is not None:
@@ -226,29 +229,78 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _translate_in_process(build: Path, work: Path) -> tuple[int, str] | None:
+def _translate_in_process(build: Path, work: Path, deadline: float, timeout_s: float
+                          ) -> tuple[int, str] | None:
     """(exit code, log) of the translator run here; None when it cannot be imported here,
-    and the caller runs its script instead."""
-    from treetamp.skeleton.fdtranslate import (TranslateFailed, TranslatorUnavailable,
-                                               translate_files)
+    and the caller runs its script instead. Past `deadline` it is interrupted (main thread)."""
+    from treetamp.skeleton import fdtranslate
 
+    code_dir = str(build / "translate") + os.sep
     try:
-        return 0, translate_files(build / "translate", work / "domain.pddl",
-                                  work / "problem.pddl", work / "output.sas")
-    except TranslateFailed as e:
+        log = _until(deadline, code_dir, lambda: fdtranslate.translate_files(
+            build / "translate", work / "domain.pddl", work / "problem.pddl", work / "output.sas"))
+    except fdtranslate.TranslateFailed as e:
         return e.code, e.log
-    except TranslatorUnavailable:
+    except fdtranslate.TranslatorUnavailable:
         return None
+    except _Overrun:
+        # Its module globals may be half-way through a run: import it afresh next time.
+        fdtranslate.reset()
+        raise PlannerTimeout(f"top-k planner ran past {timeout_s:.1f} s (translating)") from None
+    return 0, log
+
+
+TICK_S = 0.02     # CPU seconds between deadline checks while the translator runs here
+
+
+class _Overrun(BaseException):
+    """Raised inside the in-process translator past its deadline; a BaseException, so the
+    translator's own `except Exception` lets it through."""
+
+
+def _until(deadline: float, code_dir: str, fn):
+    """fn(), interrupted by _Overrun once `deadline` (time.monotonic()) has passed.
+
+    The translator is pure Python, so a signal handler can stop it: SIGVTALRM, every TICK_S
+    of the process's CPU time (ITIMER_REAL is the engine's budget alarm), checks the clock.
+    It raises only in a frame of the translator's own code (`code_dir`), never inside the
+    cleanup around it (fdtranslate's module swap), and at most once. Only the main thread
+    receives signals: elsewhere fn() runs to its end, as before."""
+    if (not hasattr(signal, "setitimer") or not hasattr(signal, "SIGVTALRM")
+            or threading.current_thread() is not threading.main_thread()):
+        return fn()
+    armed = [True]
+
+    def on_tick(signum, frame):
+        if (armed[0] and frame is not None and frame.f_code.co_filename.startswith(code_dir)
+                and time.monotonic() >= deadline):
+            armed[0] = False
+            raise _Overrun()
+
+    previous = signal.signal(signal.SIGVTALRM, on_tick)
+    timer = (0.0, 0.0)
+    try:
+        timer = signal.setitimer(signal.ITIMER_VIRTUAL, TICK_S, TICK_S)
+        try:
+            return fn()
+        finally:
+            armed[0] = False
+    finally:
+        signal.setitimer(signal.ITIMER_VIRTUAL, *timer)
+        signal.signal(signal.SIGVTALRM, previous)
 
 
 def _process(cmd: list[str], cwd: Path, stdin: str | None, deadline: float, timeout_s: float
              ) -> tuple[int, str]:
     import subprocess
 
+    left = deadline - time.monotonic()
+    if not left > 0:
+        raise PlannerTimeout(f"top-k planner ran past {timeout_s:.1f} s")
     try:
         with open(cwd / stdin) if stdin else open(os.devnull) as fin:
             proc = subprocess.run(cmd, cwd=cwd, stdin=fin, capture_output=True, text=True,
-                                  timeout=max(0.1, deadline - time.monotonic()))
+                                  timeout=left)
     except subprocess.TimeoutExpired as e:
         raise PlannerTimeout(f"top-k planner ran past {timeout_s:.1f} s") from e
     return proc.returncode, proc.stdout + proc.stderr
