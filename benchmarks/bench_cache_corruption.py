@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import random
+import shutil
 import sys
 import tempfile
 import traceback
@@ -112,6 +113,7 @@ def main() -> None:
         if f.read_text() == bad:
             kept += 1
         f.write_text(originals[f])      # every trial corrupts a valid entry
+    shutil.rmtree(home, ignore_errors=True)
     print(f"{args.case} {args.scene if args.case == 'scene' else ''} ({args.where}): cold solved={cold[0]}, "
           f"{len(files)} entries, {args.trials} corruptions: {tracebacks} tracebacks, "
           f"{differ} answers differ, {kept} entries left corrupted")

@@ -85,7 +85,10 @@ def _parts(spec, w, s, pol) -> dict:
 
     from treetamp.heuristics import features as F
     from treetamp.heuristics import reach as RC
-    from treetamp.world.types import StreamFailure
+    try:                      # a tree from before issue 19: the streams' own failure type
+        from treetamp.world.types import StreamFailure as Failed
+    except ImportError:
+        from treetamp.engine.kinds import Failed
 
     t: dict[str, float] = {}
     obj, m = "box0", pol.models
@@ -119,7 +122,7 @@ def _parts(spec, w, s, pol) -> dict:
     t0 = time.perf_counter()
     summary = m.summary(grid[None], reach[None])
     t1 = time.perf_counter()
-    hand = np.array([[not isinstance(s.grasp(obj, d), StreamFailure) for d in _dirs()]])
+    hand = np.array([[not isinstance(s.grasp(obj, d), Failed) for d in _dirs()]])
     t2 = time.perf_counter()
     sc = F.target_scalars(w.sizes[obj], spec.bottom(spec.box(obj)))
     m.direction_probs(img[None], sc[None], reach[None], summary, hand)

@@ -72,7 +72,8 @@ def _ompl_plan(world, a, b, free, rng_seed: int):
     simulator check at the replay's resolution. Returns (ok, length)."""
     import numpy as np
     from ompl import base as ob, geometric as og, util as ou
-    from treetamp.streams.pick import BASE_RES, _base_diff, PickStreams
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.motion import BASE_RES, base_diff as _base_diff
     from treetamp.world import floor as F, planar as P
     from treetamp.world.motion import edge_free
     from treetamp.world.types import BaseConf, base_distance
@@ -131,13 +132,20 @@ def _old_arm_ms(streams, q, conf, rng) -> float:
 def worker(args) -> None:
     import numpy as np
     import treetamp.world  # noqa: F401  (pybullet without its banner)
-    from treetamp.streams.pick import DIRECTIONS, PickStreams, StreamFailure
+    from treetamp.streams.pick import DIRECTIONS, PickStreams
+    try:                      # a tree from before issue 19: the streams' own failure type
+        from treetamp.world.types import StreamFailure as Failed
+    except ImportError:
+        from treetamp.engine.kinds import Failed
     from treetamp.world.generate import generate_scenes
     from treetamp.world.sim import World
     from treetamp.world.types import BaseConf
     from treetamp.world import robot as R
     from treetamp.world.motion import edge_free, interpolate, rrt_connect, shortcut
-    from treetamp.world.validate import BASE_RES, _base_diff
+    try:
+        from treetamp.world.motion import BASE_RES, base_diff as _base_diff
+    except ImportError:       # a tree from before issue 19: the validator's own copy
+        from treetamp.world.validate import BASE_RES, _base_diff
     try:
         from treetamp.world.floor import plan_base_path
     except ImportError:          # the old tree has no planar planner
@@ -162,7 +170,7 @@ def worker(args) -> None:
             t0 = time.perf_counter()
             r = s.plan_free_motion(a, b, rng)
             res["ms"] = (time.perf_counter() - t0) * 1e3
-            res["ok"] = not isinstance(r, StreamFailure)
+            res["ok"] = not isinstance(r, Failed)
             if res["ok"]:
                 res["length"] = r.length
                 res["waypoints"] = len(r.waypoints)
@@ -204,17 +212,17 @@ def worker(args) -> None:
             d = DIRECTIONS[job["direction"]]
             g = s.grasp(target, d)
             res = {"ik": False}
-            if not isinstance(g, StreamFailure):
+            if not isinstance(g, Failed):
                 for _ in range(12):
                     q = s.base_position(target, g, rng.uniform(0, 1, 3))
-                    if isinstance(q, StreamFailure):
+                    if isinstance(q, Failed):
                         continue
                     conf = s.inverse_kinematics(target, g, q, rng)
-                    if isinstance(conf, StreamFailure):
+                    if isinstance(conf, Failed):
                         continue
                     t0 = time.perf_counter()
                     r = s.plan_arm_motion(q, conf, rng)
-                    ok = not isinstance(r, StreamFailure)
+                    ok = not isinstance(r, Failed)
                     mid = r.path[1] if ok and len(r.path) == 4 else None
                     via = mid is not None and (mid == tuple(R.READY) or (mid[1], mid[3]) == (-0.3, -2.0))
                     res = {"ik": True, "ms": (time.perf_counter() - t0) * 1e3, "ok": ok,

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from treetamp.streams.pick import DIRECTIONS, PickStreams, StreamFailure
+from treetamp.streams.pick import DIRECTIONS, Failed, PickStreams
 from treetamp.world import robot as R
 from treetamp.world.kinematics import quat_matrix, rotation_error
 from treetamp.world.scenario import builtin_names, load_scenario
@@ -69,17 +69,17 @@ def bench_ik(n: int) -> None:
     times, ok, calls = [], 0, 0
     for d in DIRECTIONS:
         g = ps.grasp("box1", d)
-        if isinstance(g, StreamFailure):
+        if isinstance(g, Failed):
             continue
         for _ in range(n // 5):
             q = ps.base_position("box1", g, rng.uniform(0, 1, 3))
-            if isinstance(q, StreamFailure):
+            if isinstance(q, Failed):
                 continue
             t = time.perf_counter()
             a = ps.inverse_kinematics("box1", g, q, rng)
             dt = time.perf_counter() - t
             calls += 1
-            if not isinstance(a, StreamFailure):
+            if not isinstance(a, Failed):
                 ok += 1
                 times.append(dt)
     print(f"IK stream on open-demo grasps from sampled bases: {ok}/{calls} succeed, "

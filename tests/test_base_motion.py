@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import treetamp.world  # noqa: F401
-from treetamp.streams.pick import BASE_RES, PickStreams, StreamFailure, _base_diff
+from treetamp.streams.pick import Failed, PickStreams
 from treetamp.world import floor as F
 from treetamp.world import planar as P
 from treetamp.world.generate import generate_scenes
-from treetamp.world.motion import interpolate
+from treetamp.world.motion import BASE_RES, base_diff, interpolate
 from treetamp.world.sim import World
 from treetamp.world.types import BaseConf
 from treetamp.world.validate import validate_plan
@@ -74,7 +74,7 @@ def test_round_one_table_has_the_known_shortest_length():
     # Every point the replay checks is free of the table (touching the grown outline is allowed).
     pts = [np.array(path.waypoints[0])]
     for u, v in zip(path.waypoints, path.waypoints[1:]):
-        pts += interpolate(np.array(u), np.array(v), _base_diff, BASE_RES)
+        pts += interpolate(np.array(u), np.array(v), base_diff, BASE_RES)
     assert (P.footprint_hits(np.array(pts), (TABLE,), P.Footprint(0, 0, HALF - 1e-6, HALF - 1e-6)) < 0).all()
 
 
@@ -85,7 +85,7 @@ def test_a_turn_happens_only_where_the_disc_is_free():
     assert path.waypoints[-1][2] == pytest.approx(math.pi / 2)
     pts = [np.array(path.waypoints[0])]
     for u, v in zip(path.waypoints, path.waypoints[1:]):
-        pts += interpolate(np.array(u), np.array(v), _base_diff, BASE_RES)
+        pts += interpolate(np.array(u), np.array(v), base_diff, BASE_RES)
     pts = np.array(pts)
     turning = np.abs(((pts[:, 2] + math.pi) % (2 * math.pi)) - math.pi) > 1e-9
     turning &= np.abs(pts[:, 2] - math.pi / 2) > 1e-9
@@ -151,6 +151,7 @@ def _overlap_is_thin(q, r: P.Rect) -> bool:
 
 def test_stream_paths_replay_free_on_generated_scenes():
     rng = np.random.default_rng(3)
+    checked = []
     for family in ("open", "cluttered"):
         for spec in generate_scenes(family, 2, 11):
             w = World(spec)
@@ -166,13 +167,17 @@ def test_stream_paths_replay_free_on_generated_scenes():
             b = s.plan_free_motion(ends[0], ends[1], np.random.default_rng(1))
             again = s.plan_free_motion(ends[0], ends[1], np.random.default_rng(1))
             w.close()
-            assert not isinstance(a, StreamFailure) and not isinstance(b, StreamFailure), (a, b)
+            assert not isinstance(a, Failed) and not isinstance(b, Failed), (a, b)
             assert b == again                                  # same seed, same path
             # Replay both drives in a fresh scene (validate_plan wants a grasp at the end:
             # only the motion problems are of interest here).
             report = validate_plan(spec, [a, b])
             motion = [m for m in report.problems if "hits" in m or "starts at" in m]
             assert not motion, motion
+            checked.append(family)
+    # A scene whose drawn end is blocked is skipped, but each family must have been driven
+    # (these seeds: one scene of each).
+    assert sorted(set(checked)) == ["cluttered", "open"], checked
 
 
 def test_stream_refuses_a_goal_in_a_table():
@@ -182,7 +187,7 @@ def test_stream_refuses_a_goal_in_a_table():
     t = spec.tables[0]
     out = s.plan_free_motion(BaseConf(*w.base), BaseConf(t.center[0], t.center[1], 0.0), np.random.default_rng(0))
     w.close()
-    assert isinstance(out, StreamFailure) and out.reason == "base-collision" and t.name in out.detail
+    assert isinstance(out, Failed) and out.reason == "base-collision" and t.name in out.detail
 
 
 def test_floor_rects_and_footprint_of_the_tucked_robot():
@@ -214,19 +219,19 @@ def test_an_untucked_arm_gets_a_bounding_outline_and_a_checked_path():
         a = BaseConf(t.center[0] - hx - 0.9, t.center[1], 0.0)
         b = BaseConf(t.center[0] + hx + 0.9, t.center[1], math.pi)
         out = s.plan_free_motion(a, b, np.random.default_rng(0))
-        assert not isinstance(out, StreamFailure), out
+        assert not isinstance(out, Failed), out
         pts = [np.array(c.as_tuple()) for c in out.waypoints]
         for u, v in zip(pts, pts[1:]):
-            for q in interpolate(u, v, _base_diff, BASE_RES):
+            for q in interpolate(u, v, base_diff, BASE_RES):
                 assert w.collision.check(tuple(q), R.READY, self_check=False) is None
     finally:
         w.close()
 
 
 def test_arm_motion_from_the_tucked_arm_is_free_and_repeatable():
-    from treetamp.streams.pick import ARM_RES, DIRECTIONS
+    from treetamp.streams.pick import DIRECTIONS
     from treetamp.world import robot as R
-    from treetamp.world.motion import plain_diff
+    from treetamp.world.motion import ARM_RES, plain_diff
     spec = generate_scenes("open", 1, 9)[0]
     w = World(spec)
     try:
@@ -234,16 +239,16 @@ def test_arm_motion_from_the_tucked_arm_is_free_and_repeatable():
         done = 0
         for d in DIRECTIONS:
             g = s.grasp(spec.target, d)
-            if isinstance(g, StreamFailure):
+            if isinstance(g, Failed):
                 continue
             for _ in range(12):
                 q = s.base_position(spec.target, g, rng.uniform(0, 1, 3))
-                conf = None if isinstance(q, StreamFailure) else s.inverse_kinematics(spec.target, g, q, rng)
-                if conf is None or isinstance(conf, StreamFailure):
+                conf = None if isinstance(q, Failed) else s.inverse_kinematics(spec.target, g, q, rng)
+                if conf is None or isinstance(conf, Failed):
                     continue
                 tr = s.plan_arm_motion(q, conf, np.random.default_rng(1))
                 assert tr == s.plan_arm_motion(q, conf, np.random.default_rng(1))
-                assert not isinstance(tr, StreamFailure) and tr.path[0] == R.TUCKED
+                assert not isinstance(tr, Failed) and tr.path[0] == R.TUCKED
                 pts = [np.array(c) for c in tr.path[:-1]]       # the approach may touch the target
                 for u, v in zip(pts, pts[1:]):
                     for c in interpolate(u, v, plain_diff, ARM_RES):
@@ -265,7 +270,7 @@ def test_an_end_within_the_pad_of_a_table_is_still_planned_in_the_plane():
         b = np.array([t.center[0] + hx + 0.6, t.center[1], 1.0])
         assert w.collision.base_check(tuple(a)) is None
         free = lambda c: w.collision.check(tuple(c), w.arm, self_check=False) is None   # noqa: E731
-        path = F.plan_base_path(w, a, b, w.arm, free, _base_diff, BASE_RES)
+        path = F.plan_base_path(w, a, b, w.arm, free, base_diff, BASE_RES)
         assert path is not None and len(path) > 2
     finally:
         w.close()

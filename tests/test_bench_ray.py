@@ -42,7 +42,6 @@ def test_ray_rows_equal_local_rows_for_the_same_seeds(tmp_path, local_ray):
 
 
 def test_ray_real_solves_match_local(tmp_path, local_ray):
-    pytest.importorskip("treetamp.world.generate", reason="world.generate not finished yet")
     cfg = BenchConfig(scenes=["open"], count=2, policies=["random"], repeats=1, time_limit=20)
     run_bench(tmp_path / "local", cfg, Execution(workers=2, progress=False))
     run_bench(tmp_path / "ray", cfg, Execution(backend="ray", progress=False))

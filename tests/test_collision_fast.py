@@ -16,7 +16,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from treetamp.streams.pick import PickStreams, StreamFailure
+from treetamp.streams.pick import PickStreams, Failed
 from treetamp.world import robot as R
 from treetamp.world.collision import MARGIN, PENETRATION
 from treetamp.world.generate import generate_scenes
@@ -178,7 +178,7 @@ def _exercise(w: World, rng, tallies: dict[str, Tally], n: int) -> None:
                     arm_case(base, q, ignore, fingers, self_check, kind)
         if kind == "arm":
             g = next((g for d in (Direction.PZ, Direction.PX, Direction.NX, Direction.PY, Direction.NY)
-                      if not isinstance(g := PickStreams(w).grasp(target, d), StreamFailure)), None)
+                      if not isinstance(g := PickStreams(w).grasp(target, d), Failed)), None)
             if g is None:
                 return
             w.attach(target, g)

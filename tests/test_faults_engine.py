@@ -91,20 +91,27 @@ def test_a_test_that_overruns_is_interrupted_at_the_time_limit():
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
 
 
-def test_a_generator_that_never_yields_and_swallows_exceptions_is_still_stopped():
+def test_a_generator_that_never_yields_is_stopped_and_the_interrupt_is_sent_again():
+    swallowed = []
+
     def spot(b):
-        while True:                     # busy, never yields, and hides what it can
+        while True:                     # busy, never yields
             try:
                 while True:
                     pass
             except Exception:           # noqa: BLE001 - the interrupt is no Exception
                 pass
+            except BaseException:       # a bare except: the interrupt comes again
+                swallowed.append(time.perf_counter())
+                if len(swallowed) == 3:
+                    raise
         yield (0,)
 
     t = time.perf_counter()
     sol = solve(tiny(Generator(spot)), seed=0, time_limit=1.0)
     assert time.perf_counter() - t < 1.0 + 1.0
     assert not sol.solved and sol.failures["spot"] == {"timeout": 1}
+    assert len(swallowed) == 3 and 0.08 < swallowed[2] - swallowed[0] < 0.5    # every 50 ms
 
 
 def test_a_blocking_c_function_as_the_stream_is_interrupted_too():
@@ -169,13 +176,14 @@ def test_in_another_thread_the_budget_is_checked_between_calls():
     out = []
     t = time.perf_counter()
     th = threading.Thread(target=lambda: out.append(solve(tiny(Generator(spot_draws), ok), seed=0,
-                                                          time_limit=1.0)))
+                                                          time_limit=1.5)))
     th.start()
     th.join(10)
     took = time.perf_counter() - t
     assert out and not out[0].solved and out[0].stop_reason == "time"
-    assert took < 1.0 + 1.0, took
-    assert out[0].failures["ok"].get("false", 0) >= 2
+    assert took < 1.5 + 1.0, took              # overran by at most one 0.3 s call
+    assert out[0].failures["ok"].get("false", 0) >= 1
+    assert not any("interrupted" in f.detail for f in out[0].result.failure_records)
 
 
 def test_a_guarded_call_costs_little_and_an_idle_budget_never_fires():

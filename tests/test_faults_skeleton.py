@@ -110,6 +110,38 @@ def test_kstar_past_the_budget_is_a_time_answer_not_an_exception(monkeypatch):
     assert took < 2.0
 
 
+SLOW_DOMAIN = """(define (domain hops) (:requirements :strips)
+  (:predicates (obj ?x) (at ?x) (link ?x ?y) (done))
+  (:action hop :parameters (?a ?b ?c ?d)
+    :precondition (and (obj ?a) (obj ?b) (obj ?c) (obj ?d) (at ?a))
+    :effect (and (at ?d) (not (at ?a))))
+  (:action finish :parameters (?a) :precondition (and (at ?a) (link ?a ?a)) :effect (done)))"""
+
+
+def slow_problem(n: int) -> str:
+    """n^4 groundings of `hop`: 20 objects keep the translator busy for ~20 s."""
+    objs = " ".join(f"o{i}" for i in range(n))
+    init = " ".join(f"(obj o{i})" for i in range(n))
+    return (f"(define (problem p) (:domain hops) (:objects {objs})\n"
+            f"  (:init {init} (at o0) (link o{n - 1} o{n - 1}))\n  (:goal (done)))")
+
+
+def test_the_in_process_translation_stops_at_the_deadline(monkeypatch):
+    monkeypatch.setenv("TREETAMP_NO_CACHE", "1")
+    t = time.monotonic()
+    with pytest.raises(kstar.PlannerTimeout, match="translating"):
+        kstar.top_k(SLOW_DOMAIN, slow_problem(20), 1, timeout_s=0.3, heuristic="blind()")
+    assert time.monotonic() - t < 1.0
+    assert not {"translate", "options", "pddl_parser", "sas_tasks"} & set(sys.modules)
+    # The translator is sound after the interruption: the next call answers as the script does.
+    small = slow_problem(3)
+    assert kstar.top_k(SLOW_DOMAIN, small, 2, heuristic="blind()").plans == \
+        kstar.top_k_subprocess(SLOW_DOMAIN, small, 2, heuristic="blind()").plans
+    import signal
+    assert signal.getitimer(signal.ITIMER_VIRTUAL) == (0.0, 0.0)
+    assert signal.getsignal(signal.SIGVTALRM) == signal.SIG_DFL
+
+
 def test_a_planner_timeout_after_the_first_answer_ends_with_time(monkeypatch):
     """blocks2d's `blocked` needs a second K* answer; that call running out of time (as on a
     loaded core) ends the solve with "time", not PlannerError."""

@@ -66,17 +66,17 @@ def test_dense_sweep_is_the_stratified_grid():
 
 
 def test_dense_sweep_known_answers():
-    from treetamp.heuristics.labels import _rng, dense_feasible
+    from treetamp.heuristics.labels import label_rng, dense_feasible
     from treetamp.streams.pick import PickStreams
     from treetamp.world.sim import World
 
     edge = _spec([Box("box0", "table1", (0.43, 0.0, 0.0), (0.05, 0.05, 0.12))])
     with World(edge) as w:
-        ok, why = dense_feasible(w, PickStreams(w), "box0", DIRECTIONS[IDX["+x"]], _rng("k", "box0", 1, 0))
+        ok, why = dense_feasible(w, PickStreams(w), "box0", DIRECTIONS[IDX["+x"]], label_rng("k", "box0", 1, 0))
         assert ok and why == "ok"
     centre = _spec([Box("box0", "table1", (0.0, 0.0, 0.0), (0.05, 0.05, 0.12))], table=(2.6, 2.6, 0.7))
     with World(centre) as w:
-        ok, why = dense_feasible(w, PickStreams(w), "box0", DIRECTIONS[IDX["+z"]], _rng("k", "box0", 0, 0))
+        ok, why = dense_feasible(w, PickStreams(w), "box0", DIRECTIONS[IDX["+z"]], label_rng("k", "box0", 0, 0))
         assert not ok and why == "base"
 
 

@@ -101,7 +101,7 @@ def test_straight_drive_check(world):
     """Robot at (-1.5, 0) facing +x, a 1.0 x 0.8 table at the origin: driving to the near side
     or round above it is straight, to the far side it is not; the check agrees with the
     base motion planner's own straight-line test."""
-    from treetamp.streams.pick import BASE_RES, _base_diff
+    from treetamp.world.motion import BASE_RES, base_diff
     from treetamp.world.motion import edge_free
 
     pol = LearnedPolicy(world, PickStreams(world), models=FakeModels([1, 1, 1, 1, 1]))
@@ -111,7 +111,7 @@ def test_straight_drive_check(world):
     streams = PickStreams(world)
     free = lambda c: streams.cc.check(tuple(c), world.arm, self_check=False) is None  # noqa: E731
     start = np.array(world.base)
-    assert [edge_free(start, q, free, _base_diff, BASE_RES) for q in poses] == got.tolist()
+    assert [edge_free(start, q, free, base_diff, BASE_RES) for q in poses] == got.tolist()
 
 
 def test_vectorised_seed_mapping_matches_the_stream(world):

@@ -173,7 +173,8 @@ def test_placement_scores_refuse_overlaps_and_prefer_the_border_of_a_region():
 def test_the_place_stream_avoids_boxes_where_they_stand_now():
     from treetamp.streams.place import PlaceStreams
     from treetamp.world.sim import World
-    from treetamp.world.types import Placement, StreamFailure
+    from treetamp.engine.kinds import Failed
+    from treetamp.world.types import Placement
 
     spec = _spec()
     world = World(spec)
@@ -181,9 +182,10 @@ def test_the_place_stream_avoids_boxes_where_they_stand_now():
         s = PlaceStreams(world)
         got = [s.placement("box1", "table2", seed) for seed in np.random.default_rng(2).random((60, 3))]
         ok = [g for g in got if isinstance(g, Placement)]
-        bad = [g for g in got if isinstance(g, StreamFailure)]
+        bad = [g for g in got if isinstance(g, Failed)]
         assert ok and bad and all(g.reason == "occupied" for g in bad)
-        assert any(g.body == "box2" for g in bad)     # the failure names the box in the way
+        assert any("of box2" in g.detail for g in bad)     # the failure names the box in the way
+        assert all(g.culprits == () for g in bad)          # and blames nothing (sample-grasp only)
         assert all(np.hypot(g.x - 0.1, g.y - 1.7) > 0.06 for g in ok)
         # box2 moved away: its old place is free now.
         world.box_poses["box2"] = (0.3, 1.9, world.box_poses["box2"][2], 0.0)
@@ -290,12 +292,13 @@ def test_the_hand_probe_names_the_box_in_front_only_where_moving_it_could_help()
     from treetamp.streams.pick import PickStreams
     from treetamp.world.scenario import load_scenario, load_scenario_text
     from treetamp.world.sim import World
-    from treetamp.world.types import Direction, StreamFailure
+    from treetamp.engine.kinds import Failed
+    from treetamp.world.types import Direction
 
     world = World(load_scenario("pocket-demo"))
     try:
         got = PickStreams(world).grasp("box0", Direction.NX)     # the open side, box1 in front
-        assert isinstance(got, StreamFailure) and got.body == "box1"
+        assert isinstance(got, Failed) and got.culprits == ("box1", "p-box1")
     finally:
         world.close()
     far = load_scenario_text("""name: far
@@ -313,6 +316,6 @@ goal: (Holding box0)
     try:
         got = PickStreams(world).grasp("box0", Direction.NX)
         # The hand hits box1, but 1.4 m inside the table no base reaches it anyway.
-        assert isinstance(got, StreamFailure) and "box1" in got.detail and got.body == ""
+        assert isinstance(got, Failed) and "box1" in got.detail and got.culprits == ()
     finally:
         world.close()

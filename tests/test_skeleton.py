@@ -12,7 +12,7 @@ from treetamp.lang.streams import load_streams
 from treetamp.skeleton.generate import generate_skeletons
 from treetamp.skeleton.instantiate import instantiate
 from treetamp.skeleton.plans import Rejected, SkeletonBuilder, canonical
-from treetamp.skeleton.types import ActionStep, StreamStep
+from treetamp.skeleton.types import ActionStep, Skeleton, StreamStep
 
 DATA = Path(__file__).parent / "data"
 PKG = Path(__file__).parents[1] / "src" / "treetamp" / "data"
@@ -55,7 +55,10 @@ def route_ph(b: SkeletonBuilder, src: str, dst: str) -> str:
 def test_loops_early_goals_and_duplicates_are_rejected():
     b = builder()
     ab, ba, ac, bc = (route_ph(b, *x) for x in ("ab", "ba", "ac", "bc"))
-    assert isinstance(b.build([("go", "a", ab, "b"), ("go", "b", bc, "c")], 2, 0), object)
+    first = b.build([("go", "a", ab, "b"), ("go", "b", bc, "c")], 2, 0)
+    assert isinstance(first, Skeleton)
+    assert [str(o) for o in first.operators] == [
+        "find-route(a b) -> (#r0)", "(go a #r0 b)", "find-route(b c) -> (#r1)", "(go b #r1 c)"]
     loop = b.build([("go", "a", ab, "b"), ("go", "b", ba, "a"), ("go", "a", ac, "c")], 3, 1)
     assert loop == Rejected("loop")
     early = b.build([("go", "a", ac, "c"), ("go", "c", route_ph(b, "c", "b"), "b"),

@@ -8,7 +8,7 @@ import pytest
 
 from tests.test_world_fixtures import centre_scene, open_scene, walled_scene
 from treetamp.streams.pick import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
-                                   PickStreams, StreamFailure)
+                                   PickStreams, Failed)
 from treetamp.world import robot as R
 from treetamp.world.scenario import load_scenario
 from treetamp.world.sim import World
@@ -48,10 +48,10 @@ def test_box_at_the_centre_of_a_big_table_has_none():
             assert isinstance(g, Grasp)
             for s in grid:
                 q = ps.base_position("box1", g, s)
-                assert isinstance(q, StreamFailure) and q.reason == "base-collision"
+                assert isinstance(q, Failed) and q.reason == "base-collision"
             # The nearest free base (front edge at the table edge) is out of reach too.
             a = ps.inverse_kinematics("box1", g, BaseConf(-1.2 - 0.26, 0.0, 0.0), rng)
-            assert isinstance(a, StreamFailure) and a.reason in ("out-of-reach", "ik-unreachable")
+            assert isinstance(a, Failed) and a.reason in ("out-of-reach", "ik-unreachable")
     finally:
         w.close()
 
@@ -66,7 +66,7 @@ def streams():
 def test_base_position_inside_table_rejected(streams):
     g = streams.grasp("box1", Direction.PZ)
     q = streams.base_position("box1", g, np.array([0.0, 0.5, 0.5]))   # radius 0.3: on the table
-    assert isinstance(q, StreamFailure) and q.reason == "base-collision" and "table1" in q.detail
+    assert isinstance(q, Failed) and q.reason == "base-collision" and "table1" in q.detail
 
 
 def test_base_position_is_deterministic_and_faces_the_target(streams):
@@ -80,9 +80,9 @@ def test_base_position_is_deterministic_and_faces_the_target(streams):
 def test_grasp_direction_is_cheap_and_typed(streams):
     assert streams.grasp_direction("box1", "+z") is Direction.PZ
     f = streams.grasp_direction("box1", "-z")
-    assert isinstance(f, StreamFailure) and f.reason == "grasp-infeasible"
+    assert isinstance(f, Failed) and f.reason == "grasp-infeasible"
     f = streams.grasp_direction("nobox", "+z")
-    assert isinstance(f, StreamFailure)
+    assert isinstance(f, Failed)
     assert streams.world.counters.streams["sample-grasp-direction"] == 3
 
 
@@ -93,7 +93,7 @@ def test_wide_box_cannot_be_grasped():
     w = World(spec)
     try:
         f = PickStreams(w).grasp_direction("box1", "+z")
-        assert isinstance(f, StreamFailure) and "wide" in f.detail
+        assert isinstance(f, Failed) and "wide" in f.detail
     finally:
         w.close()
 
@@ -121,13 +121,13 @@ def test_full_pick_validates_and_corruption_is_caught():
         for i in range(100):
             d = DIRECTIONS[i % 5]
             g = ps.grasp("box1", d)
-            if isinstance(g, StreamFailure):
+            if isinstance(g, Failed):
                 continue
             q = ps.base_position("box1", g, rng.uniform(0, 1, 3))
-            if isinstance(q, StreamFailure):
+            if isinstance(q, Failed):
                 continue
             bt = ps.plan_free_motion(BaseConf(*w.base), q, rng)
-            if isinstance(bt, StreamFailure):
+            if isinstance(bt, Failed):
                 continue
             tok = w.save()
             w.apply_base(q)
@@ -161,7 +161,7 @@ def test_free_motion_goes_around_a_table():
         t = ps.plan_free_motion(BaseConf(-1.4, 0.0, 0.0), BaseConf(1.4, 0.0, 0.0), np.random.default_rng(0))
         assert isinstance(t, BaseTraj) and len(t.waypoints) > 2 and t.length > 2.8
         f = ps.plan_free_motion(BaseConf(-1.4, 0.0, 0.0), BaseConf(0.0, 0.0, 0.0), np.random.default_rng(0))
-        assert isinstance(f, StreamFailure) and f.reason == "base-collision" and "table1" in f.detail
+        assert isinstance(f, Failed) and f.reason == "base-collision" and "table1" in f.detail
     finally:
         w.close()
     assert validate_plan(spec, [t]).problems == ["at the end the hand holds nothing, the goal wants box1"]

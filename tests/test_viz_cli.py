@@ -88,17 +88,6 @@ def test_no_plan_and_no_display_give_messages_not_crashes(solved, tmp_path, monk
     assert not (tmp_path / "n.gif").exists()
 
 
-def _cli_wired() -> bool:
-    from treetamp.cli import build_parser
-
-    try:
-        build_parser().parse_args(["solve", "open-demo", "--gif", "x.gif"])
-    except SystemExit:
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _cli_wired(), reason="treetamp.cli has no --gif yet")
 def test_cli_solve_time_excludes_rendering(tmp_path):
     gif = tmp_path / "s.gif"
     t0 = time.perf_counter()

@@ -31,10 +31,10 @@ def gif(solved, tmp_path_factory):
 
 
 def test_sample_path_keeps_ends_and_wraps_yaw():
-    from treetamp.viz.replay import _base_diff
+    from treetamp.world.motion import base_diff
 
     pts = [np.array([0.0, 0.0, 3.0]), np.array([1.0, 0.0, -3.0])]
-    out = sample_path(pts, 9, _base_diff)
+    out = sample_path(pts, 9, base_diff)
     assert np.allclose(out[0], pts[0]) and np.allclose(out[-1][:2], pts[1][:2])
     # 3.0 -> -3.0 rad is a 0.28 rad turn through pi, not 6 rad back through 0.
     assert all(abs(q[2]) > 2.9 for q in out)

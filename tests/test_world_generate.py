@@ -60,13 +60,13 @@ def test_unreachable_targets_never_graspable():
 def test_every_generated_solvable_target_has_a_free_hand_side():
     """The cheap grasp check (shape + free-floating hand at grasp and pre-grasp) passes for at
     least one side of every target of the solvable families (blocked-0-032 once failed it)."""
-    from treetamp.streams.pick import StreamFailure
+    from treetamp.streams.pick import Failed
 
     for family in ("blocked", "cluttered"):
         for spec in generate_scenes(family, 40, 0):
             with World(spec) as w:
                 ps = PickStreams(w)
                 free = [d for d in DIRECTIONS
-                        if not isinstance(ps.grasp_direction(spec.target, d), StreamFailure)
-                        and not isinstance(ps.grasp(spec.target, d), StreamFailure)]
+                        if not isinstance(ps.grasp_direction(spec.target, d), Failed)
+                        and not isinstance(ps.grasp(spec.target, d), Failed)]
             assert free, spec.name

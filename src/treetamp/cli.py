@@ -182,8 +182,15 @@ def cmd_generate(args) -> int:
         if args.size > 9:
             raise InputError("--size for packing is 1..9", "<command line>")
         specs = packing_scenes(args.count, args.seed, args.size)
+    elif args.family in ("sorting", "clutter", "distractors", "nonmonotonic"):
+        from treetamp.world.generate_standard import size_problem, standard_scenes
+
+        if size_problem(args.family, args.size):
+            raise InputError(size_problem(args.family, args.size), "<command line>")
+        specs = standard_scenes(args.family, args.count, args.seed, args.size)
     else:
-        raise InputError(f"family {args.family} takes no --size (kitchen and packing do)", "<command line>")
+        raise InputError(f"family {args.family} takes no --size (kitchen, packing, sorting, clutter, "
+                         "distractors and nonmonotonic do)", "<command line>")
     paths = write_scenes(specs, args.out)
     print(f"wrote {len(paths)} scene(s) to {args.out}")
     return 0
@@ -250,7 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("family")
     p.add_argument("--size", type=cli_args.positive_int, metavar="N",
                    help="boxes to handle, for the families that take it (kitchen: 1-4, "
-                        "packing: 1-9)")
+                        "packing: 1-9, sorting: 2-20 boxes, clutter: 3-18 objects (a multiple "
+                        "of 3), distractors: 1-50 boxes besides 3 targets, nonmonotonic: 1-4 "
+                        "pairs)")
     p.add_argument("--count", type=cli_args.positive_int, default=20)
     p.add_argument("--seed", type=cli_args.seed, default=0)
     p.add_argument("--out", required=True, type=cli_args.out_dir)

@@ -36,6 +36,7 @@ from treetamp.engine import kinds
 from treetamp.engine.problem import make_problem, problem_from_pddl
 from treetamp.engine.solve import solve as _solve
 from treetamp.errors import InputError
+from treetamp.lang.reader import NotSupported  # noqa: F401 - a PDDLStream feature treetamp lacks
 
 PDDLProblem = namedtuple("PDDLProblem", ["domain_pddl", "constant_map", "stream_pddl", "stream_map",
                                          "init", "goal"])
@@ -55,10 +56,6 @@ VISUALIZATIONS_DIR = "visualizations/"
 ALGORITHMS = ("adaptive", "focused", "binding", "incremental")
 FOCUSED_ALGORITHMS = ("adaptive", "focused", "binding")
 SOLUTIONS: list = []              # PDDLStream keeps every solution found here; we add the last
-
-
-class NotSupported(InputError):
-    """A PDDLStream feature the engine does not have."""
 
 
 # -- formulas (PDDLStream's constructors: plain tuples) ----------------------------------

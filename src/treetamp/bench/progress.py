@@ -28,7 +28,7 @@ class Progress(ProgressLine):
 
         self.done += 1
         self._new += 1
-        self.solved += _truthy(row.get("solved"))
+        self.solved += truthy(row.get("solved"))
         if row.get("stop_reason") in BENCH_FAILURES:
             self.failed_runs += 1
             msg = f"{row.get('policy')}: {row.get('stop_reason')}: {row.get('error')}"
@@ -39,5 +39,5 @@ class Progress(ProgressLine):
         self.redraw()
 
 
-def _truthy(v: Any) -> bool:
+def truthy(v: Any) -> bool:
     return v is True or str(v).strip().lower() in ("true", "1", "yes")

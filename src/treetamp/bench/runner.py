@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from treetamp.bench import lock, results
-from treetamp.bench.progress import Progress, _truthy
+from treetamp.bench.progress import Progress, truthy
 from treetamp.bench.scenes import resolve_scenes
 from treetamp.bench.trials import (BENCH_FAILURES, CRASH, Trial, TrialFn, TrialKey, TrialSettings,
                                    plan_trials, row_key, solve_trial)
@@ -211,7 +211,7 @@ def _what_to_run(planned: list[Trial], rows: list[dict[str, str]]
     stay = [k for k in crashed if crashes[k] > 1]
     done = set(current) - set(rerun)
     todo = [t for t in planned if t.key not in done]
-    solved = sum(_truthy(current[k].get("solved")) for k in planned_keys if k in done)
+    solved = sum(truthy(current[k].get("solved")) for k in planned_keys if k in done)
     return todo, rerun, stay, solved
 
 

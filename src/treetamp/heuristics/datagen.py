@@ -106,7 +106,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     return manifest
 
 
-def _shard_files(path) -> list[Path]:
+def shard_files(path) -> list[Path]:
     path = Path(path)
     files = sorted((path / "shards").glob("*.npz")) if path.is_dir() else [path]
     files = [f for f in files if not f.name.endswith(".tmp.npz")]
@@ -122,7 +122,7 @@ def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.nd
     grids: also the ring grid of every target ("grid", (T, 5, N_GRID, N_CANDIDATE) float16,
     reach.ring_grid on the regenerated scene), which the direction head's summary needs;
     computed by `workers` spawned processes (more than 1 needs the caller's main guard)."""
-    files = _shard_files(path)
+    files = shard_files(path)
     add_reach(files)
     keys_t = ("images", "scalars", "reach", "direction", "reason")
     keys_b = ("base_direction", "base_features", "base_candidate", "base_seed", "base_label", "base_sweep")
@@ -147,7 +147,7 @@ def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.nd
     return data
 
 
-def _specs_of(files) -> dict[str, object]:
+def specs_of(files) -> dict[str, object]:
     """{shard path: the regenerated scene} (generate_scenes is prefix-stable in the count)."""
     from treetamp.world.generate import generate_scenes
 
@@ -162,7 +162,7 @@ def _specs_of(files) -> dict[str, object]:
     return {f: made[(fam, seed)][index] for f, (fam, seed, index) in keys.items()}
 
 
-def _grids_job(args) -> np.ndarray:
+def grids_job(args) -> np.ndarray:
     from treetamp.heuristics import reach as RC
 
     spec, targets = args
@@ -176,7 +176,7 @@ def dataset_grids(files, workers: int = 1) -> np.ndarray:
     load_dataset's order (pure geometry, ~25 ms per target; spread over `workers`)."""
     from treetamp.heuristics import reach as RC
 
-    specs = _specs_of(files)
+    specs = specs_of(files)
     jobs = []
     for f in files:
         with np.load(f) as z:
@@ -186,9 +186,9 @@ def dataset_grids(files, workers: int = 1) -> np.ndarray:
         return np.zeros((0, 5, RC.N_GRID, RC.N_CANDIDATE), np.float16)
     if workers > 1 and len(jobs) > 8:
         with mp.get_context("spawn").Pool(workers) as pool:
-            parts = pool.map(_grids_job, jobs, chunksize=8)
+            parts = pool.map(grids_job, jobs, chunksize=8)
     else:
-        parts = [_grids_job(j) for j in jobs]
+        parts = [grids_job(j) for j in jobs]
     return np.concatenate(parts)
 
 
@@ -207,7 +207,7 @@ def add_reach(files) -> int:
             stored = int(z["feature_version"]) if "feature_version" in z.files else 0
             if stored != F.FEATURE_VERSION:
                 todo.append(f)
-    specs = _specs_of(todo)
+    specs = specs_of(todo)
     for f in todo:
         with np.load(f) as z:
             arrays = {k: z[k] for k in z.files}
@@ -270,11 +270,11 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
                 ok, why = False, L.REASONS[reason[t, d]]
                 if (t, d) not in swept:
                     ok, why = L.dense_feasible(world, streams, obj, DIRECTIONS[d],
-                                               L._rng(spec.name, obj, d, label_seed, "|dense"),
+                                               L.label_rng(spec.name, obj, d, label_seed, "|dense"),
                                                L.DENSE_SWEEP[:n_dense], ik_tries)
                 if not ok and (t, d) in proposals:
                     ok = L.poses_feasible(world, streams, obj, DIRECTIONS[d],
-                                          L._rng(spec.name, obj, d, label_seed, "|proposals"), proposals[(t, d)],
+                                          L.label_rng(spec.name, obj, d, label_seed, "|proposals"), proposals[(t, d)],
                                           ik_tries)
                 if ok:
                     direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
@@ -297,7 +297,7 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     return str(arrays["scene"]), len(todo), flipped, time.perf_counter() - t0
 
 
-def _run_relabel_jobs(jobs, workers: int, label: str, quiet: bool) -> tuple[int, int]:
+def run_relabel_jobs(jobs, workers: int, label: str, quiet: bool) -> tuple[int, int]:
     """Run _relabel_job over jobs (spawned workers when workers > 1) with a progress line;
     returns (zeros checked, zeros found feasible)."""
     bar = ProgressLine(len(jobs), label=label, enabled=not quiet)
@@ -326,7 +326,7 @@ def relabel(src, dst, workers: int = 2, quiet: bool = False, dense_bases: int | 
     jobs = [(str(f), str(dst / "shards" / f.name), n_dense, ik_tries) for f in sorted((src / "shards").glob("*.npz"))
             if not f.name.endswith(".tmp.npz") and not (dst / "shards" / f.name).exists()]
     t0 = time.perf_counter()
-    n_todo, n_flip = _run_relabel_jobs(jobs, workers, "relabelling scenes", quiet)
+    n_todo, n_flip = run_relabel_jobs(jobs, workers, "relabelling scenes", quiet)
     m = json.loads((src / "manifest.json").read_text()) if (src / "manifest.json").exists() else {}
     m.setdefault("relabels", []).append({"from": str(src), "label_version": L.LABEL_VERSION,
                                          "dense_sweep_bases": n_dense, "dense_ik_tries": ik_tries,

@@ -27,9 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from treetamp.engine.kinds import Failed
 from treetamp.heuristics import features as F
 from treetamp.heuristics import reach as RC
-from treetamp.world.types import DIRECTIONS, StreamFailure
+from treetamp.world.types import DIRECTIONS
 
 RANDOM_BASES = 6
 # 3 radii x 5 angles x 2 yaws; after the random seeds, so 36 bases in all for a 0 label.
@@ -47,7 +48,7 @@ LABEL_VERSION = 2
 REASONS = ("ok", "geometry", "grasp", "base", "ik")
 
 
-def _rng(scene: str, obj: str, d: int, seed: int, tag: str = "") -> np.random.Generator:
+def label_rng(scene: str, obj: str, d: int, seed: int, tag: str = "") -> np.random.Generator:
     h = hashlib.sha256(f"{scene}|{obj}|{d}|{seed}{tag}".encode()).digest()
     return np.random.default_rng(int.from_bytes(h[:8], "little"))
 
@@ -127,11 +128,11 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
             reach.append(RC.target_reach_features(spec, obj))
             row, why = [], []
             for di, d in enumerate(DIRECTIONS):
-                rng = _rng(spec.name, obj, di, seed)
+                rng = label_rng(spec.name, obj, di, seed)
                 ok, reason = _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc,
                                               (ti, di, bt, bd, bf, bs, bl, bsw))
                 if not ok and reason in ("base", "ik") and dense:
-                    ok, why2 = dense_feasible(world, streams, obj, d, _rng(spec.name, obj, di, seed, "|dense"),
+                    ok, why2 = dense_feasible(world, streams, obj, d, label_rng(spec.name, obj, di, seed, "|dense"),
                                               dense, dense_ik_tries)
                     reason = "ok" if ok else why2 if reason == "base" else reason
                 row.append(int(ok))
@@ -158,11 +159,11 @@ def dense_feasible(world, streams, obj, d, rng, dense=DENSE_SWEEP, ik_tries: int
                    ) -> tuple[bool, str]:
     """The dense sweep of a 0 label: whether any base of `dense` gives a grasp (early exit).
     Records no base samples (the base labels keep their definition: uniform + first sweep)."""
-    from treetamp.streams.pick import MAX_REACH
+    from treetamp.streams.ring import MAX_REACH
     from treetamp.world import robot as R
 
     g = streams.grasp(obj, d)
-    if isinstance(g, StreamFailure):
+    if isinstance(g, Failed):
         return False, "grasp"
     tcp = streams.grasp_matrix(obj, g)[:3, 3]
     why = "base"
@@ -174,11 +175,11 @@ def dense_feasible(world, streams, obj, d, rng, dense=DENSE_SWEEP, ik_tries: int
         if math.dist((sx, sy, R.SHOULDER_Z), tuple(tcp)) > MAX_REACH:
             continue
         res = streams.base_position(obj, g, s)
-        if isinstance(res, StreamFailure):
+        if isinstance(res, Failed):
             continue
         why = "ik"
         for _ in range(ik_tries):
-            if not isinstance(streams.inverse_kinematics(obj, g, res, rng), StreamFailure):
+            if not isinstance(streams.inverse_kinematics(obj, g, res, rng), Failed):
                 return True, "ok"
     return False, why
 
@@ -191,7 +192,7 @@ def poses_feasible(world, streams, obj, d, rng, poses, ik_tries: int = DENSE_IK_
     from treetamp.world.types import BaseConf
 
     g = streams.grasp(obj, d)
-    if isinstance(g, StreamFailure):
+    if isinstance(g, Failed):
         return False
     x, y, _, yaw = world.box_poses[obj]
     c, s = math.cos(yaw), math.sin(yaw)
@@ -200,17 +201,17 @@ def poses_feasible(world, streams, obj, d, rng, poses, ik_tries: int = DENSE_IK_
         if streams.cc.base_check(wq.as_tuple()):
             continue
         for _ in range(ik_tries):
-            if not isinstance(streams.inverse_kinematics(obj, g, wq, rng), StreamFailure):
+            if not isinstance(streams.inverse_kinematics(obj, g, wq, rng), Failed):
                 return True
     return False
 
 
 def _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc, out) -> tuple[bool, str]:
     ti, di, bt, bd, bf, bs, bl, bsw = out
-    if isinstance(streams.grasp_direction(obj, d), StreamFailure):
+    if isinstance(streams.grasp_direction(obj, d), Failed):
         return False, "geometry"
     g = streams.grasp(obj, d)
-    if isinstance(g, StreamFailure):
+    if isinstance(g, Failed):
         return False, "grasp"
     tcp = tcp_in_target(world, obj, g)
     found, last = False, "base"
@@ -220,11 +221,11 @@ def _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc, 
         q = streams.base_from_seed(obj, g, s)
         res = streams.base_position(obj, g, s)
         ok = False
-        if isinstance(res, StreamFailure):
+        if isinstance(res, Failed):
             last = "base" if last == "base" else last
         else:
             a = streams.inverse_kinematics(obj, g, res, rng)
-            ok = not isinstance(a, StreamFailure)
+            ok = not isinstance(a, Failed)
             if not ok:
                 last = "ik"
         if q is not None:

@@ -30,8 +30,9 @@ from treetamp.heuristics import reach as RC
 from treetamp.heuristics.approach import (APPROACH_HEIGHTS, APPROACH_NONE, APPROACH_STEPS, APPROACH_WIDTHS,
                                           N_APPROACH, inside_table)
 from treetamp.streams import grasps as G
-from treetamp.streams.pick import REACH, RING_MIN, SIDE_SPREAD, YAW_SPREAD
+from treetamp.streams import ring as RG
 from treetamp.world import robot as R
+from treetamp.world.geometry import rects_overlap
 from treetamp.world.types import DIRECTIONS, Direction
 
 
@@ -147,7 +148,7 @@ def approach_features(size, bottom: float, env: RC.Surroundings) -> np.ndarray:
 # ring_candidates' grid steps: the same expressions, so the same numbers
 _U_R = (np.arange(RC.N_RADII) + 0.5) / RC.N_RADII
 _U_A = 2 * (np.arange(RC.N_ANGLES) + 0.5) / RC.N_ANGLES - 1
-_DYAW = (2 * (np.arange(RC.N_YAWS) + 0.5) / RC.N_YAWS - 1) * YAW_SPREAD
+_DYAW = (2 * (np.arange(RC.N_YAWS) + 0.5) / RC.N_YAWS - 1) * RG.YAW_SPREAD
 
 
 def _rings(geo, bottom: float) -> dict[int, tuple]:
@@ -158,19 +159,12 @@ def _rings(geo, bottom: float) -> dict[int, tuple]:
         tcp = geo[di][0]
         if tcp is None:
             continue
-        dz = bottom + tcp[2] - R.SHOULDER_Z
-        if abs(dz) >= REACH:
+        ring = RG.ring(bottom + tcp[2] - R.SHOULDER_Z, None if d is Direction.PZ else d.normal)
+        if ring is None:
             continue
-        r_max = math.sqrt(REACH ** 2 - dz ** 2)
-        if r_max <= RING_MIN:
-            continue
-        if d is Direction.PZ:
-            centre, spread = 0.0, math.pi
-        else:
-            n = d.normal
-            centre, spread = math.atan2(n[1], n[0]), SIDE_SPREAD
+        r_min, r_max, centre, spread = ring
         dirs.append(di)
-        r_.append(RING_MIN + _U_R * (r_max - RING_MIN))
+        r_.append(r_min + _U_R * (r_max - r_min))
         o_.append(_U_A * spread)
         c_.append(centre)
     if not dirs:
@@ -183,9 +177,7 @@ def _rings(geo, bottom: float) -> dict[int, tuple]:
     tcp = np.concatenate([np.broadcast_to(geo[di][0], (RC.N_GRID, 3)) for di in dirs])
     sx, sy = tcp[:, 0] + rr * np.cos(th), tcp[:, 1] + rr * np.sin(th)
     yaw = th + math.pi + yy
-    mx, my = R.MOUNT_XY
-    x = sx - (np.cos(yaw) * mx - np.sin(yaw) * my)
-    y = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
+    x, y = RG.base_of(sx, sy, yaw, np)
     bases, sh, aoff = np.stack([x, y, yaw], axis=1), np.stack([sx, sy], axis=1), np.abs(oo)
     ng = RC.N_GRID
     return {di: (bases[i * ng:(i + 1) * ng], rr[i * ng:(i + 1) * ng], aoff[i * ng:(i + 1) * ng],
@@ -193,10 +185,9 @@ def _rings(geo, bottom: float) -> dict[int, tuple]:
 
 
 def _overlaps(bases: np.ndarray, rects: np.ndarray, half: float = RC.FOOT_HALF) -> np.ndarray:
-    """reach.overlaps, the separating-axis test run only for the pairs whose centres are
-    closer than both circumradii + 5 cm: the others are apart by far more than rounding.
-    With one or two rectangles (a table) the reference's broadcasting is faster; with the
-    floor obstacles of a cluttered scene (~4) this is, 2.5x."""
+    """reach.overlaps, the same test (geometry.rects_overlap) run only for the pairs whose
+    centres are closer than both circumradii + 5 cm: the others are apart by far more than
+    rounding. With one or two rectangles (a table) the reference's broadcasting is faster."""
     if len(rects) <= 2:
         return RC.overlaps(bases, rects, half)
     out = np.zeros(len(bases), dtype=bool)
@@ -206,25 +197,9 @@ def _overlaps(bases: np.ndarray, rects: np.ndarray, half: float = RC.FOOT_HALF) 
     i, j = np.nonzero(np.hypot(rects[None, :, 0] - bases[:, :1], rects[None, :, 1] - bases[:, 1:2]) <= reach_)
     if len(i) == 0:
         return out
-    # The angles that depend on one side only are evaluated once per base or per rectangle
-    # (as the reference's broadcasting does) and gathered; the mixed ones per pair.
-    byaw_n, ryaw_m = bases[:, 2], rects[:, 4]
-    byaw, ryaw, hx, hy = byaw_n[i], ryaw_m[j], rects[j, 2], rects[j, 3]
-    dx, dy = rects[j, 0] - bases[i, 0], rects[j, 1] - bases[i, 1]
-    sep = np.zeros(dx.shape, dtype=bool)
-    for k in range(2):
-        a_n = byaw_n + k * math.pi / 2                       # the base's own axes
-        a = a_n[i]
-        rb = (half * (np.abs(np.cos(byaw_n - a_n)) + np.abs(np.sin(byaw_n - a_n))))[i]
-        rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
-        sep |= np.abs(dx * np.cos(a_n)[i] + dy * np.sin(a_n)[i]) > rb + rr
-    for k in range(2):
-        a_m = ryaw_m + k * math.pi / 2                       # the rectangle's axes
-        a = a_m[j]
-        rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
-        rr = (rects[:, 2] * np.abs(np.cos(ryaw_m - a_m)) + rects[:, 3] * np.abs(np.sin(ryaw_m - a_m)))[j]
-        sep |= np.abs(dx * np.cos(a_m)[j] + dy * np.sin(a_m)[j]) > rb + rr
-    out[i[~sep]] = True
+    hit = rects_overlap(rects[j, 0] - bases[i, 0], rects[j, 1] - bases[i, 1], bases[i, 2], half, half,
+                        rects[j, 4], rects[j, 2], rects[j, 3])
+    out[i[hit]] = True
     return out
 
 
@@ -259,8 +234,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
         tcp = np.stack([geo[di][0] for di in dirs])[block]
         bases = all_bases[rows]
         bx, by, yaw = bases[:, 0], bases[:, 1], bases[:, 2]
-        mx, my = R.MOUNT_XY
-        sx, sy = bx + np.cos(yaw) * mx - np.sin(yaw) * my, by + np.sin(yaw) * mx + np.cos(yaw) * my
+        sx, sy = RG.shoulder_of(bx, by, yaw, np)
         sh = np.stack([sx, sy], axis=1)
         vx, vy = sx - tcp[:, 0], sy - tcp[:, 1]
         hd = np.hypot(vx, vy)
@@ -291,7 +265,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
             out[redo, 7] = RC.over_length(sh[redo], tcp[redo, :2], env.floor[:env.n_tables])
             out[redo, 8], out[redo, 9] = _corridors(sh[redo], end[redo], env, hr[redo])
         out[:, 10], out[:, 11] = hr, bottom
-        out[:, 12] = np.array([math.sqrt(max(REACH ** 2 - z ** 2, 0.0)) for z in dz])[block]
+        out[:, 12] = np.array([RG.outer_radius(z) for z in dz])[block]
         rel = np.array([geo[di][1] for di in dirs])[block] - yaw
         out[:, 13], out[:, 14], out[:, 15], out[:, 16] = np.cos(rel), np.sin(rel), np.cos(2 * rel), np.sin(2 * rel)
         flat = np.zeros((len(all_bases), RC.N_CANDIDATE), dtype=np.float32)

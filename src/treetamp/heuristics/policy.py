@@ -1,5 +1,8 @@
 """`LearnedPolicy`: the decision policy of DESIGN §7, on the trained networks (NumPy only).
 
+It ranks the decisions of the streams it was trained for, by stream name (DIRECTION_STREAM,
+BASE_STREAM, PLACE_STREAM); any other decision gets the random policy's rule.
+
 - Grasp direction (discrete): the untried direction with the highest predicted feasibility.
   Declines (returns None) when every untried direction is below `threshold` and at least one
   was tried; the search then defers the node and later asks `fallback`, which returns the best
@@ -9,17 +12,22 @@
   in one batch by the base network, proposed best first (greedily spread out so that
   consecutive proposals are not near-copies). A base the robot cannot drive to in a straight
   line (its footprint swept along the segment, in exact 2-D geometry) has its score
-  multiplied by DETOUR_DISCOUNT: the base motion planner then needs RRT-Connect, 0.2-0.7 s on
-  these scenes, which is most of a solve. The ranked list is cached per (target, grasp).
+  multiplied by DETOUR_DISCOUNT. The discount was set when a detour meant RRT-Connect
+  (0.2-0.7 s); with the planar base paths a detour costs a few ms more, yet removing it made
+  cluttered solves slower (docs/ARCHITECTURE.md, heuristics), so it stays. A placement's base
+  is scored on the scene with the held box standing at its placement. The ranked list is
+  cached per (scene as it stands, target, grasp).
+- Placement seed (continuous): ranked by geometry, not a network (scene_now.placement_scores).
 
-The view of a target is computed once per target (the scene's boxes at their initial poses:
-the pick skeletons never move another box before a pick) and cached with its predictions:
-the two height maps, the reach and approach features, the base network's summary of each
-direction's ring grid, and the hand probes. The maps come from a SceneRenderer that outlives
-the policy (the caller's `renderer`, else one per process, features.shared_renderer): a new
-pybullet client per problem was a third of the first decision's cost; a reload is ~0.3 ms.
-The reach features and the ring grid come from oneview.view_geometry, equal to the
-reference functions of reach.py in one pass.
+The view of a target is computed per scene as it stands at the node (`scene`: the boxes
+where the branch has put them; nothing moved is the scene file itself, so a session's memo
+of views by scene applies) and cached with its predictions: the two height maps, the reach
+and approach features, the base network's summary of each direction's ring grid, and the
+hand probes. The maps come from a SceneRenderer that outlives the policy (the caller's
+`renderer`, else one per process, features.shared_renderer): a new pybullet client per
+problem was a third of the first decision's cost; a reload is ~0.3 ms. The reach features
+and the ring grid come from oneview.view_geometry, equal to the reference functions of
+reach.py in one pass.
 """
 from __future__ import annotations
 
@@ -30,6 +38,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from treetamp.engine.kinds import Failed
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import in_box_frame, tcp_in_target
 from treetamp.heuristics.scene_now import placement_scores, scene_now
@@ -37,7 +46,8 @@ from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
 from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
 from treetamp.search.policies import RandomPolicy
-from treetamp.world.types import DIRECTIONS, StreamFailure
+from treetamp.streams import ring as RG
+from treetamp.world.types import DIRECTIONS
 
 DEFAULT_THRESHOLD = 0.2
 # The decisions the networks were trained for, by stream name (data/pick_stream.pddl).
@@ -122,7 +132,7 @@ class LearnedPolicy:
             summary = self.models.summary(grid[None], reach[None])
             # The hand probe (sample-grasp) is deterministic and cheap, and the search runs it
             # next anyway: directions it rules out are certain failures, not predictions.
-            hand = np.array([[not isinstance(self.streams.grasp(obj, d), StreamFailure) for d in DIRECTIONS]])
+            hand = np.array([[not isinstance(self.streams.grasp(obj, d), Failed) for d in DIRECTIONS]])
             probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, hand)
             v = self._views[(skey, obj)] = (img, sc, probs[0], emb[0], reach)
             if self._memo is not None:
@@ -210,7 +220,7 @@ class LearnedPolicy:
         return s.copy() if s is not None else rng.random(3)
 
     def _next_placement(self, step, decision, tried, rng) -> np.ndarray:
-        """Placement seeds, best first by PL.placement_scores (geometry of the scene now)."""
+        """Placement seeds, best first by scene_now.placement_scores (geometry of the scene now)."""
         if decision.dim != 3 or len(step.inputs) < 2:
             return rng.random(decision.dim)
         obj, surface = str(step.inputs[0]), str(step.inputs[1])
@@ -244,24 +254,12 @@ class LearnedPolicy:
 
     def base_seeds_to_poses(self, obj: str, grasp, seeds: np.ndarray, place=None) -> np.ndarray | None:
         """streams.base_from_seed for many seeds at once: (n, 3) world (x, y, yaw), or None."""
-        from treetamp.streams.pick import YAW_SPREAD
-        from treetamp.world import robot as R
-
         ring = self.streams.ring(obj, grasp, place)
         if ring is None:
             return None
         s = np.clip(seeds, 0.0, 1.0)
-        r_min, r_max, centre, spread = ring
-        r = r_min + s[:, 0] * (r_max - r_min)
-        theta = centre + (2 * s[:, 1] - 1) * spread
         tcp = self.streams.grasp_matrix(obj, grasp, place)
-        sx, sy = tcp[0, 3] + r * np.cos(theta), tcp[1, 3] + r * np.sin(theta)
-        yaw = theta + math.pi + (2 * s[:, 2] - 1) * YAW_SPREAD
-        yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
-        mx, my = R.MOUNT_XY
-        x = sx - (np.cos(yaw) * mx - np.sin(yaw) * my)
-        y = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
-        return np.stack([x, y, yaw], axis=1)
+        return np.stack(RG.base_from_seed(tcp[0, 3], tcp[1, 3], ring, s[:, 0], s[:, 1], s[:, 2], np), axis=1)
 
     def score_bases(self, obj: str, grasp, seeds: np.ndarray, place=None) -> np.ndarray:
         """Predicted probability that sample-base-position and IK succeed, per seed: for a

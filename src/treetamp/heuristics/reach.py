@@ -1,6 +1,6 @@
 """Exact reach-ring features: where around a target the base could stand, per grasp direction.
 
-A direction is feasible when some base pose in the ring of sample-base-position (streams/pick.py:
+A direction is feasible when some base pose in the ring of sample-base-position (streams/ring.py:
 shoulder radius RING_MIN..r_max around the tool point, angle within SIDE_SPREAD of the face
 normal, yaw within YAW_SPREAD of facing it) has a free footprint and IK succeeds there. The
 height maps show table edges to 7 cm only, and the base's collision is decided to a few cm, so
@@ -23,9 +23,10 @@ import numpy as np
 
 from treetamp.heuristics.approach import N_APPROACH, approach_features
 from treetamp.streams import grasps as G
-from treetamp.streams.pick import REACH, RING_MIN, SIDE_SPREAD, YAW_SPREAD   # the stream's ring
+from treetamp.streams import ring as RG                                       # the stream's ring
 from treetamp.world import robot as R
 from treetamp.world.collision import MARGIN
+from treetamp.world.geometry import rects_overlap
 from treetamp.world.types import DIRECTIONS, Direction
 
 N_RADII, N_ANGLES, N_YAWS = 8, 24, 3
@@ -84,48 +85,29 @@ def rects_in_frame(rects: np.ndarray, pose) -> np.ndarray:
 
 def overlaps(bases: np.ndarray, rects: np.ndarray, half: float = FOOT_HALF) -> np.ndarray:
     """(N,) whether a square footprint of half side `half` at each base (x, y, yaw) overlaps any
-    rectangle: the separating-axis test on the 4 edge normals of each pair."""
+    rectangle, touching included (geometry.rects_overlap on every pair)."""
     if len(rects) == 0 or len(bases) == 0:
         return np.zeros(len(bases), dtype=bool)
     bx, by, byaw = (bases[:, i][:, None] for i in range(3))         # (N, 1)
     rx, ry, hx, hy, ryaw = (rects[:, i][None, :] for i in range(5))  # (1, M)
-    dx, dy = rx - bx, ry - by
-    sep = np.zeros(dx.shape, dtype=bool)
-    for yaw in (byaw, ryaw):
-        for k in range(2):
-            a = yaw + k * math.pi / 2
-            ax, ay = np.cos(a), np.sin(a)
-            # projections of both boxes' half extents on the axis
-            rb = half * (np.abs(np.cos(byaw - a)) + np.abs(np.sin(byaw - a)))
-            rr = hx * np.abs(np.cos(ryaw - a)) + hy * np.abs(np.sin(ryaw - a))
-            sep |= np.abs(dx * ax + dy * ay) > rb + rr
-    return (~sep).any(axis=1)
+    return rects_overlap(rx - bx, ry - by, byaw, half, half, ryaw, hx, hy).any(axis=1)
 
 
 def ring_candidates(tcp: np.ndarray, bottom: float, d: Direction):
     """Base poses (N, 3) in the target frame on a regular grid of the ring, with their shoulder
     radius (N,) and angle off the face normal (N,); None when no base height reaches the tool."""
-    dz = bottom + tcp[2] - R.SHOULDER_Z
-    if abs(dz) >= REACH:
+    ring = RG.ring(bottom + tcp[2] - R.SHOULDER_Z, None if d is Direction.PZ else d.normal)
+    if ring is None:
         return None
-    r_max = math.sqrt(REACH ** 2 - dz ** 2)
-    if r_max <= RING_MIN:
-        return None
-    if d is Direction.PZ:
-        centre, spread = 0.0, math.pi
-    else:
-        n = d.normal
-        centre, spread = math.atan2(n[1], n[0]), SIDE_SPREAD
-    r = RING_MIN + (np.arange(N_RADII) + 0.5) / N_RADII * (r_max - RING_MIN)
+    r_min, r_max, centre, spread = ring
+    r = r_min + (np.arange(N_RADII) + 0.5) / N_RADII * (r_max - r_min)
     off = (2 * (np.arange(N_ANGLES) + 0.5) / N_ANGLES - 1) * spread
-    dyaw = (2 * (np.arange(N_YAWS) + 0.5) / N_YAWS - 1) * YAW_SPREAD
+    dyaw = (2 * (np.arange(N_YAWS) + 0.5) / N_YAWS - 1) * RG.YAW_SPREAD
     rr, oo, yy = (a.reshape(-1) for a in np.meshgrid(r, off, dyaw, indexing="ij"))
     th = centre + oo
     sx, sy = tcp[0] + rr * np.cos(th), tcp[1] + rr * np.sin(th)
     yaw = th + math.pi + yy
-    mx, my = R.MOUNT_XY
-    x = sx - (np.cos(yaw) * mx - np.sin(yaw) * my)
-    y = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
+    x, y = RG.base_of(sx, sy, yaw, np)
     return np.stack([x, y, yaw], axis=1), rr, np.abs(oo), np.stack([sx, sy], axis=1)
 
 
@@ -264,8 +246,7 @@ def candidate_features(bases: np.ndarray, tcp: np.ndarray, bottom: float, d: Dir
     fingers care about). All relative to the target and the direction: invariant under a turn of the scene."""
     bases = np.asarray(bases, dtype=np.float64).reshape(-1, 3)
     bx, by, yaw = bases[:, 0], bases[:, 1], bases[:, 2]
-    mx, my = R.MOUNT_XY
-    sx, sy = bx + np.cos(yaw) * mx - np.sin(yaw) * my, by + np.sin(yaw) * mx + np.cos(yaw) * my
+    sx, sy = RG.shoulder_of(bx, by, yaw, np)
     sh = np.stack([sx, sy], axis=1)
     vx, vy = sx - tcp[0], sy - tcp[1]
     hd = np.hypot(vx, vy)
@@ -287,7 +268,7 @@ def candidate_features(bases: np.ndarray, tcp: np.ndarray, bottom: float, d: Dir
     out[:, 8] = over_length(sh, end, env.clutter[env.clutter_top > h - 0.02], CORRIDOR) == 0
     out[:, 9] = over_length(sh, end, env.clutter[env.clutter_top > h + TALL], CORRIDOR) == 0
     out[:, 10], out[:, 11] = h, bottom
-    out[:, 12] = math.sqrt(max(REACH ** 2 - dz ** 2, 0.0))
+    out[:, 12] = RG.outer_radius(dz)
     rel = yaw_g - yaw
     out[:, 13], out[:, 14], out[:, 15], out[:, 16] = np.cos(rel), np.sin(rel), np.cos(2 * rel), np.sin(2 * rel)
     return out

@@ -35,9 +35,9 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
 
     path = Path(path)
     models = Models.load(models_dir)
-    files = D._shard_files(path)
+    files = D.shard_files(path)
     D.add_reach(files)
-    specs = D._specs_of(files)
+    specs = D.specs_of(files)
     manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
     jobs = []
     n_checked = 0
@@ -53,7 +53,7 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
             # a pair is done once both searches ran on it (without proposals: the dense sweep)
             key = "proposals_checked" if proposals > 0 else "rechecked"
             done = {(int(t), int(d)) for t, d in z[key]} if key in z.files else set()
-        data["grid"] = D._grids_job((specs[str(f)], [str(t) for t in data["targets"]]))
+        data["grid"] = D.grids_job((specs[str(f)], [str(t) for t in data["targets"]]))
         pd, _ = predict(models, data)
         only = {(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & (pd > threshold)
                                                             & np.isin(reason, [3, 4])))} - done
@@ -69,7 +69,7 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
         jobs.append((str(f), str(f), n_dense, L.DENSE_IK_TRIES, only, props))
         n_checked += len(only)
     t0 = time.perf_counter()
-    _, flipped = D._run_relabel_jobs(jobs, workers, "rechecking zeros", quiet)
+    _, flipped = D.run_relabel_jobs(jobs, workers, "rechecking zeros", quiet)
     manifest.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
                                          "zeros_checked": n_checked, "flipped_to_1": flipped,
                                          "proposals": proposals,

@@ -13,6 +13,11 @@ from treetamp.lang.ast import (TRUE, And, Atom, Effect, Exists, Forall, ForallEf
 from treetamp.lang.sexpr import SList, Sym, position
 
 
+class NotSupported(InputError):
+    """A feature of PDDL or PDDLStream that treetamp does not plan with; the message names it.
+    Raised before any planning (treetamp.pddlstream re-exports it)."""
+
+
 @dataclass
 class Reader:
     file: str

@@ -160,16 +160,29 @@ def positive_atoms(f: Formula) -> list[Atom]:
     return []
 
 
-def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects) -> FactIndex:
-    """Close `facts` under the derived predicates (naive fixpoint; bodies assumed stratified)."""
+def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects,
+           memo: dict | None = None, fluent: frozenset[str] | None = None) -> FactIndex:
+    """Close `facts` under the derived predicates (naive fixpoint; bodies assumed stratified).
+
+    With `memo` and `fluent` (the predicates that differ between the states derived with
+    this memo; every other fact must be the same in all of them, as in one replay of
+    optimistic plans): an axiom's heads are reused for states that agree on the fluent
+    facts its body reads (a move leaves every UnsafePose as it was)."""
     if not axioms:
         return facts
     closed = FactIndex(facts.all())
     order = _layered(tuple(axioms))
     if order is not None:
         # Acyclic: each axiom after those it reads, so one pass reaches the fixpoint.
-        for ax in order:
-            for head in list(_derivable(ax, closed, objects)):
+        for i, ax in enumerate(order):
+            if memo is None or fluent is None:
+                heads = list(_derivable(ax, closed, objects))
+            else:
+                key = (i,) + tuple(frozenset(closed.by_pred.get(p, ())) for p in _reads(ax) if p in fluent)
+                heads = memo.get(key)
+                if heads is None:
+                    heads = memo[key] = tuple(_derivable(ax, closed, objects))
+            for head in heads:
                 closed.add(head)
         return closed
     changed = True
@@ -180,6 +193,12 @@ def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects) -> FactI
             for head in list(_derivable(ax, closed, objects)):
                 changed |= closed.add(head)
     return closed
+
+
+@lru_cache(maxsize=4096)
+def _reads(ax: Axiom) -> tuple[str, ...]:
+    """The predicates an axiom's body reads, sorted."""
+    return tuple(sorted({a.predicate for a in subformulas(ax.body) if isinstance(a, Atom)}))
 
 
 @lru_cache(maxsize=256)     # bounded: every problem's goal guard is a new axiom tuple
@@ -209,11 +228,37 @@ def _derivable(ax: Axiom, facts: FactIndex, objects: Objects) -> Iterator[Fact]:
     body = ax.body.body if isinstance(ax.body, Exists) else ax.body
     seeds = positive_atoms(body)
     head_vars = [p for p in ax.params]
+    inner, bound = _unquantified(ax)
+    if inner is not None and seeds:
+        # `(exists (?o2 ?p2) BODY)`: each join of the seeds binds the quantified variables
+        # too, so BODY is checked under that binding; re-deciding the exists from scratch for
+        # every join (the old way) was quadratic: pybullet/tamp's UnsafePose over 5 blocks'
+        # poses, 0.14 s per replayed state.
+        heads: set[Fact] = set()
+        for s in match(seeds, facts):
+            missing = [p for p in head_vars + bound if p.name not in s]
+            for full in assignments(missing, objects, s) if missing else [s]:
+                head = fact(ax.head, full)
+                if head not in heads and holds(inner, facts, objects, full):
+                    heads.add(head)
+                    yield head
+        return
     for s in match(seeds, facts) if seeds else assignments(head_vars, objects, {}):
         missing = [p for p in head_vars if p.name not in s]
         for full in assignments(missing, objects, s) if missing else [s]:
             if holds(ax.body, facts, objects, full):
                 yield fact(ax.head, full)
+
+
+def _unquantified(ax: Axiom) -> tuple[Formula | None, list[Param]]:
+    """An axiom body `(exists (VARS) BODY)` as (BODY, VARS) when VARS do not shadow the head's
+    (then "some binding makes BODY true" is the same as the exists); (None, []) otherwise."""
+    if not isinstance(ax.body, Exists):
+        return None, []
+    names = {p.name for p in ax.params}
+    if any(p.name in names for p in ax.body.params):
+        return None, []
+    return ax.body.body, list(ax.body.params)
 
 
 def applicable(domain: Domain, name: str, args: Sequence[str], facts: FactIndex,

@@ -1,8 +1,9 @@
-"""What the search needs from the world, and what it hands back: the only contract with `planner`.
+"""What the search needs from the world, and what it hands back: its only contract with the rest.
 
-The search never touches the simulator. `planner.py` wraps the stream map of a task
-(the PyBullet streams for the pick domain, a synthetic table in the tests) in a
-`StepRunner`; the search calls it for every step of an operator plan.
+The search never touches the simulator or a stream's code. A `StepRunner` runs each step of an
+operator plan for it: the engine's StreamMapRunner (engine/runner.py) for any problem, the
+robot's included (its World restored before every step), or a hand-written one in the tests.
+The runner is where a stream's failure (its `Failed`, or an exception) becomes a `Failure`.
 """
 from __future__ import annotations
 
@@ -72,6 +73,9 @@ class Outcome:
 
 
 class StepRunner(Protocol):
+    """Runs steps for the search. A runner whose steps have `Decision(dynamic=True)` also has
+    `choices(step, bindings, state)`: the tuple of that node's choices, or a Failure."""
+
     def root_state(self) -> Any:
         """World state token at the start of every branch."""
 
@@ -85,14 +89,6 @@ class StepRunner(Protocol):
         `choice` is the policy's value for a decision step, None otherwise. Must not raise:
         an exception inside a stream is reported as a failed Outcome.
         """
-
-
-class DynamicChoices(Protocol):
-    """Optional runner method for `Decision(dynamic=True)` steps."""
-
-    def choices(self, step: Step, bindings: Mapping[str, Any], state: Any
-                ) -> tuple[Any, ...] | Failure:
-        """The choices of this step on these inputs (a Failure when the call failed)."""
 
 
 class Policy(Protocol):

@@ -6,11 +6,11 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import Collection
 
-from treetamp.lang.ast import (And, Atom, Axiom, Domain, Forall, Formula, Imply, Not, Problem,
-                               StreamFile, When, subeffects, subformulas)
+from treetamp.lang.ast import (And, Atom, Axiom, Domain, Exists, Forall, Formula, Imply, Not, Or,
+                               Problem, StreamFile, When, subeffects, subformulas)
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
-from treetamp.skeleton.instantiate import instantiate, optimistic_problem
-from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, top_k
+from treetamp.skeleton.instantiate import condition_on_fluents, instantiate, optimistic_problem
+from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, PlannerError, PlannerTimeout, top_k
 from treetamp.skeleton.plans import Rejected, SkeletonBuilder
 from treetamp.skeleton.types import Skeleton
 
@@ -39,29 +39,75 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     with loops inserted, so we ask for more plans (doubling) until K survive.
     """
     start = time.perf_counter()
-    opt = instantiate(domain, streams, problem, max_levels=max_levels, decided=decided)
-    names = NameMap()
+    domain, streams = condition_on_fluents(domain, streams)
+    opt = instantiate(domain, streams, problem, max_levels=max_levels, decided=decided,
+                      deadline=time.monotonic() + timeout_s)
     constants = {t.name: v for t, v in problem.numeric_init if not t.args}
     # Axioms nothing needs are dropped for the planner and the replay alike: deriving an
     # unused (On ?o ?s) in every replayed state was a third of a pick problem's skeleton time.
     replayed = used_axioms(domain, problem.goal)
     planned = used_axioms(bound_foralls(domain, streams), problem.goal)
-    guarded, oproblem = guard_goal(planned, optimistic_problem(problem, opt))
+    report = SkeletonReport([], instances=len(opt.instances), levels=opt.levels)
+    oproblem = optimistic_problem(problem, opt)
+    _ask_space(report, guard_goal(planned, oproblem), SkeletonBuilder(replayed, streams, problem, opt),
+               constants, k, max_ask, timeout_s, start)
+    tests = goal_tests(replayed, streams, problem.goal)
+    if report.planner_exhausted and len(report.skeletons) < k and tests:
+        # The goal is a test (rmmp's GoalState, unfactored's SatisfiesGoal): optimistically
+        # true after the first move, so the guard and the early-goal rule left one plan. Asked
+        # again with the tests' real facts only in the guard, the plans that pass through
+        # optimistic goal states come too (the test may fail there).
+        goal, axioms, facts, arities = real_reading(replayed.axioms, problem.goal, tests, opt)
+        relaxed = replace(replayed, axioms=replayed.axioms + axioms,
+                          predicates={**replayed.predicates, **arities})
+        strict = list(report.skeletons)
+        builder = SkeletonBuilder(relaxed, streams, problem, opt, early_goal=goal, early_facts=facts)
+        builder.seen = {tuple(map(str, sk.operators)) for sk in strict}
+        guarded = guard_goal(replace(planned, axioms=planned.axioms + axioms,
+                                     predicates={**planned.predicates, **arities}),
+                             replace(oproblem, init=oproblem.init + tuple(Atom(f[0], f[1:]) for f in facts)),
+                             guard=goal)
+        _ask_space(report, guarded, builder, constants, k - len(strict), max_ask, timeout_s, start)
+        report.skeletons = strict + [replace(sk, index=len(strict) + i)
+                                     for i, sk in enumerate(report.skeletons)]
+    report.time_s = time.perf_counter() - start
+    return report
+
+
+def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder: SkeletonBuilder,
+               constants: dict, k: int, max_ask: int, timeout_s: float, start: float) -> None:
+    """Ask K* for plans of the guarded problem, doubling, until k skeletons survive the
+    builder or the space runs out; the report gets the skeletons and the counts."""
+    names = NameMap()
+    gdomain, gproblem = guarded
     # The planner never sees a problem's name (output.sas has none): one fixed name lets the
     # scenes of a family that pose the same problem share plancache entries.
-    oproblem = replace(oproblem, name=PROBLEM_NAME)
-    dom_text = domain_to_pddl(guarded, names, constants)
-    prob_text = problem_to_pddl(oproblem, guarded, names)
-    report = SkeletonReport([], instances=len(opt.instances), levels=opt.levels)
+    dom_text = domain_to_pddl(gdomain, names, constants)
+    prob_text = problem_to_pddl(replace(gproblem, name=PROBLEM_NAME), gdomain, names)
     ask = max(k, 1)
-    heuristic = "blind()" if needs_blind(guarded) else DEFAULT_HEURISTIC
+    heuristic = "blind()" if needs_blind(gdomain) else DEFAULT_HEURISTIC
+    replay_cache = builder.replay_cache
+    # Each doubled answer starts again from the cheapest plan: counts and duplicates are
+    # per answer, on top of what the report had before this space.
+    seen0, rejected0, plans0 = set(builder.seen), Counter(report.rejected), report.plans_seen
     while True:
-        result = top_k(dom_text, prob_text, ask, heuristic=heuristic,
-                       timeout_s=timeout_s - (time.perf_counter() - start))
+        try:
+            result = _top_k_bounded(dom_text, prob_text, ask, heuristic,
+                                    timeout_s - (time.perf_counter() - start))
+        except PlannerTimeout:
+            raise
+        except PlannerError as exc:
+            # Exit 34, "unsupported": the translator made axioms that needs_blind did not
+            # foresee (a forall it compiled away); the same question with blind() is answered.
+            if heuristic == "blind()" or "(exit 34)" not in str(exc):
+                raise
+            heuristic = "blind()"
+            continue
         report.planner_calls += 1
-        replay_cache = builder.replay_cache if report.planner_calls > 1 else {}
-        builder = SkeletonBuilder(replayed, streams, problem, opt)
-        builder.replay_cache = replay_cache
+        # A fresh builder per answer (its duplicate set), the replayed states kept.
+        builder = SkeletonBuilder(builder.domain, builder.streams, builder.problem, builder.opt,
+                                  builder.early_goal, builder.early_facts)
+        builder.replay_cache, builder.seen = replay_cache, set(seen0)
         found: list[Skeleton] = []
         rejected: Counter = Counter()
         last_new = -1
@@ -79,15 +125,100 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
         # so when the second half of the answer added no skeleton, asking for twice as many
         # would not either: take the space as exhausted.
         stalled = len(result.plans) >= 2 * (last_new + 1)
-        report.skeletons, report.rejected = found, rejected
-        report.plans_seen = len(result.plans)
+        report.skeletons, report.rejected = found, rejected0 + rejected
+        report.plans_seen = plans0 + len(result.plans)
         report.exhausted = result.exhausted or stalled
         report.planner_exhausted = result.exhausted
         if len(found) >= k or report.exhausted or ask >= max_ask:
-            break
+            return
         ask = min(ask * 2, max_ask)
-    report.time_s = time.perf_counter() - start
-    return report
+
+
+def _top_k_bounded(dom_text: str, prob_text: str, k: int, heuristic: str, left: float):
+    """K*'s answer within `left` seconds, its translation included: Fast Downward's translator
+    runs in this process and grounds without a limit (PDDLStream's `wild` had it join 255
+    carrots cubed for minutes). The call runs under a budget whose alarm interrupts it in the
+    main thread (engine/budget.py; other threads: the downward search is still bounded, the
+    translation not). Out of time: PlannerTimeout, "no more skeletons for now"."""
+    if not left > 0:
+        return top_k(dom_text, prob_text, k, heuristic=heuristic, timeout_s=left)   # cache or timeout
+    from treetamp.engine.budget import Budget, StreamTimeout
+    from treetamp.skeleton import fdtranslate
+
+    try:
+        with Budget(left) as budget:
+            return budget.call(top_k, dom_text, prob_text, k, heuristic=heuristic, timeout_s=left)
+    except StreamTimeout:
+        fdtranslate.reset()        # its module globals may be half-way through a task
+        raise PlannerTimeout(f"top-k planner ran past {left:.1f} s (translation included)") from None
+
+
+def goal_tests(domain: Domain, streams: StreamFile, goal: Formula) -> set[str]:
+    """Predicates of test streams (no outputs) that the goal reads, itself or through axioms."""
+    tests = {c.predicate for s in streams.streams if not s.outputs for c in s.certified}
+    if not tests:
+        return set()
+    read = {x.predicate for x in subformulas(goal) if isinstance(x, Atom)}
+    frontier = set(read)
+    while frontier:
+        pred = frontier.pop()
+        for ax in domain.axioms:
+            if ax.head.predicate == pred:
+                new = {x.predicate for x in subformulas(ax.body) if isinstance(x, Atom)} - read
+                read |= new
+                frontier |= new
+    return tests & read
+
+
+REAL = "@real"
+
+
+def real_reading(axioms: tuple[Axiom, ...], goal: Formula, tests: set[str], opt
+                 ) -> tuple[Formula, tuple[Axiom, ...], tuple[tuple[str, ...], ...], dict]:
+    """The goal as it reads with only the real facts of the goal tests: each test predicate P
+    becomes P@real, whose facts are P's facts over real objects only (`facts`), and each
+    derived predicate that reads one, transitively, gets a copy H@real over the renamed body.
+    Returns (goal, the copied axioms, the P@real facts, their predicates' parameters)."""
+    from treetamp.lang.ast import Param
+    from treetamp.skeleton.types import is_placeholder
+
+    dep = set(tests)
+    changed = True
+    while changed:
+        changed = False
+        for ax in axioms:
+            if ax.head.predicate not in dep and any(
+                    isinstance(x, Atom) and x.predicate in dep for x in subformulas(ax.body)):
+                dep.add(ax.head.predicate)
+                changed = True
+    arity: dict[str, int] = {}
+    for f in [goal] + [ax.body for ax in axioms]:
+        for x in subformulas(f):
+            if isinstance(x, Atom) and x.predicate in dep:
+                arity[x.predicate] = len(x.args)
+    for ax in axioms:
+        if ax.head.predicate in dep:
+            arity[ax.head.predicate] = len(ax.head.args)
+
+    def rename(f: Formula) -> Formula:
+        if isinstance(f, Atom):
+            return Atom(f.predicate + REAL, f.args) if f.predicate in dep else f
+        if isinstance(f, Not):
+            return Not(rename(f.arg))
+        if isinstance(f, (And, Or)):
+            return type(f)(tuple(rename(p) for p in f.parts))
+        if isinstance(f, Imply):
+            return Imply(rename(f.condition), rename(f.consequence))
+        if isinstance(f, (Exists, Forall)):
+            return type(f)(f.params, rename(f.body))
+        return f
+
+    copies = tuple(Axiom(rename(ax.head), ax.params, rename(ax.body)) for ax in axioms
+                   if ax.head.predicate in dep)
+    facts = tuple(sorted((f[0] + REAL,) + f[1:] for f in opt.facts.all()
+                         if f[0] in tests and not any(is_placeholder(a) for a in f[1:])))
+    params = {p + REAL: tuple(Param(f"?x{i}") for i in range(n)) for p, n in arity.items()}
+    return rename(goal), copies, facts, params
 
 
 def used_axioms(domain: Domain, goal: Formula) -> Domain:
@@ -125,29 +256,38 @@ def needs_blind(domain: Domain) -> bool:
                                       for e in subeffects(a.effects))
 
 
-def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
+def guard_goal(domain: Domain, problem: Problem, guard: Formula | None = None
+               ) -> tuple[Domain, Problem]:
     """Forbid every action once the goal holds, so the planner never returns plans that reach
     the goal, undo it and reach it again (K* otherwise spends most of its plans on those).
 
     The guard is `(not GOAL)` in every precondition; goal objects become domain constants so
     the domain may name them. Fast Downward splits the disjunction this makes into operators.
+    `guard` reads "the goal holds" otherwise than the goal itself (real_reading).
     """
     goal_objects = {a for f in subformulas(problem.goal) if isinstance(f, Atom)
                     for a in f.args if not a.startswith("?")}
     constants = domain.constants + tuple(o for o in problem.objects if o.name in goal_objects)
     objects = tuple(o for o in problem.objects if o.name not in goal_objects)
-    guard: Formula = Not(problem.goal)
+    reading = guard
+    guard = Not(problem.goal if reading is None else reading)
     axioms, predicates = domain.axioms, domain.predicates
     negative = any(isinstance(f, Not) for f in subformulas(problem.goal))
-    if not _literal(problem.goal) and (domain.axioms or negative):
+    # or / imply / exists / forall: Fast Downward's translator makes axioms of such a goal
+    # (LM-cut then refuses the task: exit 34), so it gets the derived atom below, and blind().
+    quantified = any(isinstance(f, (Or, Imply, Exists, Forall)) for f in subformulas(problem.goal))
+    if not _literal(problem.goal) and (domain.axioms or negative or quantified):
         # (not GOAL) of a conjunction is a disjunction, which Fast Downward splits into one
         # operator per disjunct: K* then returns every plan once per combination of copies
         # (2^5 of the same 5-action plan). A derived goal atom keeps one operator per action;
         # axioms already rule out LM-cut, so it costs nothing there.
         head = Atom(GOAL_PREDICATE, ())
-        axioms = axioms + (Axiom(head, (), problem.goal),)
-        predicates = {**predicates, GOAL_PREDICATE: ()}
-        guard = Not(head)
+        goal_axioms = _goal_axioms(problem.goal)
+        if reading is not None:
+            goal_axioms += _goal_axioms(reading, GUARD_PREDICATE)
+        axioms = axioms + goal_axioms
+        predicates = {**predicates, **{ax.head.predicate: () for ax in goal_axioms}}
+        guard = Not(head if reading is None else Atom(GUARD_PREDICATE, ()))
         # Fast Downward's translator refuses negative goals next to axioms; the derived atom
         # is the goal it plans for (the builder checks plans against the real goal).
         problem = replace(problem, goal=head)
@@ -157,6 +297,25 @@ def guard_goal(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
 
 
 GOAL_PREDICATE = "treetamp-goal-reached"
+GUARD_PREDICATE = "treetamp-goal-reached-really"
+
+
+def _goal_axioms(goal: Formula, name: str = GOAL_PREDICATE) -> tuple[Axiom, ...]:
+    """The goal as derived atoms: `treetamp-goal-reached`, and one atom of its own for each
+    conjunct that quantifies. The translator grounds one axiom as one rule: over
+    `(and (exists (?c) (AtLoc ?c l0)) (exists (?c) (AtLoc ?c l1)) (exists (?c) (AtLoc ?c l2)))`
+    it joins the three (255 carrots cubed in PDDLStream's `wild`, minutes); split, each is a
+    rule over 255."""
+    parts = goal.parts if isinstance(goal, And) else (goal,)
+    out, body = [], []
+    for i, part in enumerate(parts):
+        if len(parts) > 1 and any(isinstance(f, (Exists, Forall)) for f in subformulas(part)):
+            head = Atom(f"{name}-{i}", ())
+            out.append(Axiom(head, (), part))
+            body.append(head)
+        else:
+            body.append(part)
+    return tuple(out) + (Axiom(Atom(name, ()), (), And(tuple(body))),)
 
 
 def _literal(f: Formula) -> bool:

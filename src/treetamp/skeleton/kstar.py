@@ -4,7 +4,10 @@ A call is Fast Downward's translator (PDDL -> output.sas) then the `downward` se
 (output.sas -> plans.json). `top_k` runs the translator inside this process and reuses exact
 answers (plancache); `top_k_subprocess` runs both as processes, as the planner's own driver
 does, and is the reference the fast path is tested against. The search binary is always a
-process: it reads one task and exits, and it is the part that honours the timeout.
+process: it reads one task and exits, and the process boundary enforces its timeout; the
+in-process translation is interrupted at the same deadline (`_until`). Running out of time
+raises PlannerTimeout; each call's folder is named after its pid, so the folders of killed
+processes can be told from live ones and removed (`_prune_stale_dirs`).
 """
 from __future__ import annotations
 

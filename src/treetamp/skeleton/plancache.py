@@ -11,10 +11,10 @@ Disk entries live under $XDG_CACHE_HOME/treetamp/kstar (default ~/.cache/treetam
 small JSON file per key, written atomically so that parallel workers may share it. A file is
 never trusted as it stands: it carries its format, its own key and a SHA-256 of its payload's
 exact text, and the caller's shape check (`parse`) runs on it; a file failing any of them is
-a miss, and the answer planned instead overwrites it. So a cache can cost a planner call, never change an
-answer. Temporary files of writes a kill interrupted are removed by a later write (stale
-after TMP_STALE_S). The translator's output.sas is kept
-in memory for a few texts, since the doubling loop asks K* the same question with a larger k.
+a miss, and the answer planned instead overwrites it. So a cache can cost a planner call,
+never change an answer. Temporary files of writes a kill interrupted are removed by a later
+write (stale after TMP_STALE_S). The translator's output.sas is kept in memory for a few
+texts, since the doubling loop asks K* the same question with a larger k.
 TREETAMP_NO_CACHE=1 turns off all of it: memory, disk and output.sas reuse.
 """
 from __future__ import annotations

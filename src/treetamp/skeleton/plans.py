@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from treetamp.lang.ast import (And, Atom, Domain, Exists, Forall, Formula, Imply, Not, Or, Problem,
-                               StreamFile)
+from treetamp.lang.ast import (And, Atom, Domain, Exists, Forall, Formula, Imply, Literal, Not, Or,
+                               Problem, StreamFile, subeffects)
 from treetamp.lang.semantics import (Fact, FactIndex, Objects, assignments, basic_facts, derive,
                                      fact, holds, positive_atoms, relevant, successor)
 from treetamp.skeleton.instantiate import Instance, Optimistic
@@ -149,8 +149,14 @@ def negated_tests(f: Formula, stream_predicates: set[str], subst: dict[str, str]
 class SkeletonBuilder:
     """Turns ground plans over optimistic objects into distinct, loopless skeletons."""
 
-    def __init__(self, domain: Domain, streams: StreamFile, problem: Problem, opt: Optimistic):
+    def __init__(self, domain: Domain, streams: StreamFile, problem: Problem, opt: Optimistic,
+                 early_goal: Formula | None = None, early_facts: tuple[Fact, ...] = ()):
+        """`early_goal`: what "the goal holds before the last step" means (default: the goal);
+        `early_facts`: static facts it reads besides the optimistic state (see
+        generate.real_reading)."""
         self.domain, self.streams, self.problem, self.opt = domain, streams, problem, opt
+        self.early_goal = problem.goal if early_goal is None else early_goal
+        self.early_facts = tuple(early_facts)
         self.objects = Objects(domain.constants + problem.objects + tuple(opt.placeholders), domain.types)
         self.init = FactIndex(fact(a) for a in problem.init)
         self.real = set(self.init.all())
@@ -201,14 +207,14 @@ class SkeletonBuilder:
         cache = self.replay_cache
         root = cache.get(())
         if root is None:
-            state0 = FactIndex(self.opt.facts.all())
+            state0 = FactIndex(self.opt.facts.all() | set(self.early_facts))
             root = cache[()] = (state0, basic_facts(state0, self.domain))
         state, key = root
         visited = {key}
         closed_states: list[FactIndex] = []
         for i, step in enumerate(steps):
             closed = self._closed(tuple(steps[:i]), state)
-            if holds(self.problem.goal, closed, self.objects, {}):
+            if holds(self.early_goal, closed, self.objects, {}):
                 return Rejected("early-goal")
             act = self.domain.action(step.action)
             if not holds(act.precondition, closed, self.objects,
@@ -231,7 +237,20 @@ class SkeletonBuilder:
         key = ("closed",) + prefix
         got = self.replay_cache.get(key)
         if got is None:
-            got = self.replay_cache[key] = derive(self.domain.axioms, state, self.objects)
+            # States of one replay differ only in what actions change and what is derived:
+            # an axiom's heads are reused while the fluent facts it reads stay the same.
+            memo = self.replay_cache.setdefault(("derive-memo",), {})
+            got = self.replay_cache[key] = derive(self.domain.axioms, state, self.objects,
+                                                  memo, self._fluent())
+        return got
+
+    def _fluent(self) -> frozenset[str]:
+        got = self.replay_cache.get(("fluent",))
+        if got is None:
+            got = frozenset({e.atom.predicate for a in self.domain.actions
+                             for e in subeffects(a.effects) if isinstance(e, Literal)}
+                            | {ax.head.predicate for ax in self.domain.axioms})
+            self.replay_cache[("fluent",)] = got
         return got
 
     def _place(self, f: Fact, out: list[Step], placed: set[Instance]) -> None:

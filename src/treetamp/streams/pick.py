@@ -1,8 +1,8 @@
 """The pick-domain streams of DESIGN §6, bound to one World.
 
-Every method returns a value or a typed StreamFailure (never raises for a geometric
-outcome), counts its call in world.counters, and takes randomness only from the
-generator it is given. Outcomes come from real pybullet checks in the world.
+Every method returns a value or the engine's `Failed` (reason code, detail text; never
+raises for a geometric outcome), counts its call in world.counters, and takes randomness
+only from the generator it is given. Outcomes come from real pybullet checks in the world.
 The world's logical state is never changed here (the search applies actions), and
 the simulator is put back at that state after every call.
 """
@@ -14,64 +14,44 @@ import math
 import numpy as np
 import pybullet as p
 
+from treetamp.engine.kinds import Failed
 from treetamp.streams import grasps as G
+from treetamp.streams import ring as RG
+from treetamp.streams.ring import MAX_REACH
 from treetamp.world import robot as R
 from treetamp.world.floor import plan_base_path
-from treetamp.world.goals import table_under
-from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
+from treetamp.world.goals import initial_pose_name, table_under
+from treetamp.world.motion import (ARM_RES, BASE_RES, base_diff, edge_free, plain_diff, rrt_connect, shortcut,
+                                   via_path)
 from treetamp.world.sim import World, base_matrix, pose_matrix, release_opening
 from treetamp.world.types import (DIRECTIONS, ArmConf, ArmTraj, BaseConf, BaseTraj, Direction, Grasp,
-                                  Placement, StreamFailure, angle_diff, base_distance, joint_distance)
+                                  Placement, angle_diff, base_distance, joint_distance)
 
-__all__ = ["DIRECTIONS", "ArmConf", "ArmTraj", "BaseConf", "BaseTraj", "Direction", "Grasp",
-           "PickStreams", "Placement", "StreamFailure", "body_of"]
+__all__ = ["DIRECTIONS", "ArmConf", "ArmTraj", "BaseConf", "BaseTraj", "Direction", "Failed", "Grasp",
+           "PickStreams", "Placement", "stream_method"]
 
 POS_TOL = 0.005                      # m: the grasp pose must be reached this closely
 ROT_TOL = math.radians(2.0)
-REACH = 0.85                         # m: shoulder to tool point, comfortable (max ~1.02)
-MAX_REACH = 1.02                     # m: no joint values reach farther
-RING_MIN = 0.30                      # m: closer than this the arm folds onto the base
-SIDE_SPREAD = math.radians(70)       # base angle around a side face's normal
-YAW_SPREAD = 0.35                    # rad: base yaw around "facing the target"
-BASE_RES = np.array([0.02, 0.02, 0.05])
-ARM_RES = np.full(7, 0.05)
 IK_RESTARTS = 12
 LIFT = 0.05                          # m: a box is set down from this high, and lifted as much
 
 
-def _stream(name: str):
-    """Count the call; turn an unexpected exception into a typed failure, not a crash."""
+def stream_method(name: str):
+    """Count the call, put the simulator back after it, and turn an unexpected exception
+    into the stream's failure "error": the streams are called outside any engine runner
+    too (labels, datagen, benchmarks), and a bug must cost one sample there, not the run."""
     def wrap(fn):
         @functools.wraps(fn)
         def inner(self: "PickStreams", *args, **kwargs):
             self.world.counters.count(name)
             try:
                 return fn(self, *args, **kwargs)
-            except Exception as exc:           # noqa: BLE001 - the search must survive any bug here
-                return StreamFailure(name, "error", f"{type(exc).__name__}: {exc}")
+            except Exception as exc:           # noqa: BLE001 - see above
+                return Failed("error", f"{type(exc).__name__}: {exc}")
             finally:
                 self.world.sync()
         return inner
     return wrap
-
-
-def body_of(hit: str) -> str:
-    """The body a collision text names: "box1 (panda_hand)" or "box1" -> "box1"; "" for
-    other reasons ("no joint solution", "pose check (...)")."""
-    if hit.startswith("pre-grasp: "):
-        hit = hit[len("pre-grasp: "):]
-    words = hit.split(" ")
-    return words[0] if len(words) == 1 or words[1].startswith("(") else ""
-
-
-def _hit(stream: str, reason: str, detail: str, hit: str) -> StreamFailure:
-    return StreamFailure(stream, reason, detail, body_of(hit))
-
-
-def _base_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = b - a
-    d[2] = angle_diff(b[2], a[2])
-    return d
 
 
 def _wrap(yaw: float) -> float:
@@ -116,48 +96,55 @@ class PickStreams:
         return tcp @ back
 
     def shoulder_xy(self, base) -> tuple[float, float]:
-        x, y, yaw = base
-        mx, my = R.MOUNT_XY
-        return (x + math.cos(yaw) * mx - math.sin(yaw) * my, y + math.sin(yaw) * mx + math.cos(yaw) * my)
+        return RG.shoulder_of(*base)
 
     # ------------------------------------------------------------ sample-grasp-direction
-    @_stream("sample-grasp-direction")
-    def grasp_direction(self, obj: str, direction) -> Direction | StreamFailure:
+    @stream_method("sample-grasp-direction")
+    def grasp_direction(self, obj: str, direction) -> Direction | Failed:
         """The policy's direction, if the box's shape allows it at all (cheap)."""
         try:
             d = Direction(str(direction))
         except ValueError:
-            return StreamFailure("sample-grasp-direction", "grasp-infeasible",
-                                 f"unknown direction {direction!r} (one of {', '.join(map(str, DIRECTIONS))})")
+            return Failed("grasp-infeasible",
+                          f"unknown direction {direction!r} (one of {', '.join(map(str, DIRECTIONS))})")
         why = G.infeasible_reason(d, self._obj_size(obj))
         if why:
-            return StreamFailure("sample-grasp-direction", "grasp-infeasible", f"{obj} {d}: {why}")
+            return Failed("grasp-infeasible", f"{obj} {d}: {why}")
         return d
 
     # ------------------------------------------------------------ sample-grasp
-    @_stream("sample-grasp")
-    def grasp(self, obj: str, direction) -> Grasp | StreamFailure:
-        """The grasp for a direction, if a free-floating hand fits there and at its pre-grasp."""
+    @stream_method("sample-grasp")
+    def grasp(self, obj: str, direction) -> Grasp | Failed:
+        """The grasp for a direction, if a free-floating hand fits there and at its pre-grasp.
+
+        A failure names the body the hand hits as in the way (`Failed.culprits`: the body and
+        its initial pose's object, as the problem names them), so the engine's blame asks for
+        skeletons that move it first. Only this stream blames: the hand probe depends on no
+        sample, so what it hits closes that side for every base. What a sampled base,
+        placement, IK solution or motion hits says little (the next sample may miss it):
+        blamed from those, bystander boxes next to an unreachable target opened 52 futile
+        set-aside skeletons in one trial (unreachable-0-014), and placements next to a box
+        made skeletons that move it open first in a rearrange one."""
         d = Direction(str(direction))
         size = self._obj_size(obj)
-        failure = StreamFailure("sample-grasp", "grasp-infeasible", f"{obj} {d}: {G.infeasible_reason(d, size)}")
+        failure = Failed("grasp-infeasible", f"{obj} {d}: {G.infeasible_reason(d, size)}")
+        body = ""                                     # what the hand hit in that failure
         for choice in range(len(G.finger_axes(d, size))):     # from the top: either finger axis
             g = G.make_grasp(obj, d, size, choice)
             tcp = self.grasp_matrix(obj, g)
-            hit = self.cc.gripper_check(tcp, ignore=(obj,))
-            if hit:
-                failure = _hit("sample-grasp", "grasp-infeasible", f"hand at the {d} grasp of {obj} hits {hit}", hit)
+            body = self.cc.gripper_check(tcp, ignore=(obj,)) or ""
+            if body:
+                failure = Failed("grasp-infeasible", f"hand at the {d} grasp of {obj} hits {body}")
                 continue
-            hit = self.cc.gripper_check(self.pregrasp_matrix(tcp, g.approach))
-            if hit:
-                failure = _hit("sample-grasp", "grasp-infeasible",
-                               f"hand at the {d} pre-grasp of {obj} hits {hit}", hit)
+            body = self.cc.gripper_check(self.pregrasp_matrix(tcp, g.approach)) or ""
+            if body:
+                failure = Failed("grasp-infeasible", f"hand at the {d} pre-grasp of {obj} hits {body}")
                 continue
             return g
-        if failure.body and not self.floor_reachable(obj, g):
-            # Out of the arm's reach from the floor anyway: moving what the hand hits would
-            # not help, so nothing is named as in the way (an unreachable target's neighbour).
-            failure = StreamFailure(failure.stream, failure.reason, failure.detail)
+        # Out of the arm's reach from the floor anyway, moving what the hand hits would not
+        # help, so nothing is named as in the way (an unreachable target's neighbour).
+        if body and self.floor_reachable(obj, g):
+            return Failed(failure.reason, failure.detail, culprits=(body, initial_pose_name(body)))
         return failure
 
     def floor_reachable(self, obj: str, grasp: Grasp) -> bool:
@@ -173,47 +160,31 @@ class PickStreams:
                                 t.size[1] / 2 - abs(y - t.center[1])) <= ring[1]
 
     # ------------------------------------------------------------ sample-base-position
-    def ring(self, obj: str, grasp: Grasp, pose=None) -> tuple[float, float, float, float] | None:
+    def ring(self, obj: str, grasp: Grasp, pose=None) -> RG.Ring | None:
         """(r_min, r_max, centre angle, angle spread) of shoulder positions around the tool
-        point at the grasp, or None when no base height lets the arm reach it."""
+        point at the grasp (streams/ring.py), or None when no base height lets the arm reach it."""
         tcp = self.grasp_matrix(obj, grasp, pose)
-        dz = tcp[2, 3] - R.SHOULDER_Z
-        if abs(dz) >= REACH:
-            return None
-        r_max = math.sqrt(REACH ** 2 - dz ** 2)
-        if r_max <= RING_MIN:
-            return None
-        if grasp.direction is Direction.PZ:
-            return RING_MIN, r_max, 0.0, math.pi
-        n = -tcp[:3, 2]                          # horizontal face normal in the world
-        return RING_MIN, r_max, math.atan2(n[1], n[0]), SIDE_SPREAD
+        n = None if grasp.direction is Direction.PZ else -tcp[:3, 2]    # horizontal face normal
+        return RG.ring(tcp[2, 3] - R.SHOULDER_Z, n)
 
     def base_from_seed(self, obj: str, grasp: Grasp, seed, pose=None) -> BaseConf | None:
         ring = self.ring(obj, grasp, pose)
         if ring is None:
             return None
         s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
-        r_min, r_max, centre, spread = ring
-        r = r_min + s[0] * (r_max - r_min)
-        theta = centre + (2 * s[1] - 1) * spread
         tcp = self.grasp_matrix(obj, grasp, pose)
-        sx, sy = tcp[0, 3] + r * math.cos(theta), tcp[1, 3] + r * math.sin(theta)
-        yaw = _wrap(theta + math.pi + (2 * s[2] - 1) * YAW_SPREAD)   # the arm faces the target
-        mx, my = R.MOUNT_XY
-        x = sx - (math.cos(yaw) * mx - math.sin(yaw) * my)
-        y = sy - (math.sin(yaw) * mx + math.cos(yaw) * my)
+        x, y, yaw = RG.base_from_seed(tcp[0, 3], tcp[1, 3], ring, s[0], s[1], s[2])
         return BaseConf(round(x, 6), round(y, 6), round(yaw, 6))
 
-    @_stream("sample-base-position")
-    def base_position(self, obj: str, grasp: Grasp, seed, pose=None) -> BaseConf | StreamFailure:
+    @stream_method("sample-base-position")
+    def base_position(self, obj: str, grasp: Grasp, seed, pose=None) -> BaseConf | Failed:
         """Map a seed in [0,1]^3 to (radius, angle, yaw) in the reachable ring; reject collisions."""
         q = self.base_from_seed(obj, grasp, seed, pose)
         if q is None:
-            return StreamFailure("sample-base-position", "out-of-reach",
-                                 f"tool point of {grasp} is out of the arm's height range")
+            return Failed("out-of-reach", f"tool point of {grasp} is out of the arm's height range")
         hit = self.base_hit(q)
         if hit:
-            return _hit("sample-base-position", "base-collision", f"base at {q} hits {hit}", hit)
+            return Failed("base-collision", f"base at {q} hits {hit}")
         return q
 
     def base_hit(self, q: BaseConf) -> str | None:
@@ -231,32 +202,31 @@ class PickStreams:
         return (np.array([min(xs) - pad, min(ys) - pad, -math.pi]),
                 np.array([max(xs) + pad, max(ys) + pad, math.pi]))
 
-    @_stream("plan-free-motion")
+    @stream_method("plan-free-motion")
     def plan_free_motion(self, q_from: BaseConf, q_to: BaseConf, rng: np.random.Generator
-                         ) -> BaseTraj | StreamFailure:
+                         ) -> BaseTraj | Failed:
         """Base path on the floor with the arm as it is (tucked): straight if free, else the
         exact planar path (world/planar.py), either checked once in the simulator point by
         point; RRT-Connect where the plane has no answer or the simulator disagrees."""
         return self.base_path(q_from, q_to, self.world.arm, rng)
 
     def base_path(self, q_from: BaseConf, q_to: BaseConf, arm, rng: np.random.Generator
-                  ) -> BaseTraj | StreamFailure:
+                  ) -> BaseTraj | Failed:
         """plan-free-motion's path with the arm (and what it holds) at `arm`."""
         for label, q in (("start", q_from), ("goal", q_to)):
             hit = self.cc.check(q.as_tuple(), arm, self_check=False)
             if hit:
-                return _hit("plan-free-motion", "base-collision", f"{label} {q} hits {hit}", hit)
+                return Failed("base-collision", f"{label} {q} hits {hit}")
         a, b = np.array(q_from.as_tuple()), np.array(q_to.as_tuple())
         free = lambda c: self.cc.check(tuple(c), arm, self_check=False) is None   # noqa: E731
-        path = plan_base_path(self.world, a, b, arm, free, _base_diff, BASE_RES)
+        path = plan_base_path(self.world, a, b, arm, free, base_diff, BASE_RES)
         if path is None:
             lo, hi = self._scene_bounds(q_from, q_to)
-            path = rrt_connect(a, b, lambda: rng.uniform(lo, hi), free, _base_diff, BASE_RES,
+            path = rrt_connect(a, b, lambda: rng.uniform(lo, hi), free, base_diff, BASE_RES,
                                step_size=10.0, rng=rng, max_iterations=600)
             if path is None:
-                return StreamFailure("plan-free-motion", "motion-failed",
-                                     f"RRT-Connect gave up between {q_from} and {q_to}")
-            path = shortcut(path, free, _base_diff, BASE_RES, rng)
+                return Failed("motion-failed", f"RRT-Connect gave up between {q_from} and {q_to}")
+            path = shortcut(path, free, base_diff, BASE_RES, rng)
         confs = tuple(BaseConf(float(c[0]), float(c[1]), _wrap(float(c[2]))) for c in path)
         confs = (q_from,) + confs[1:-1] + (q_to,)
         length = sum(base_distance(u, v) for u, v in zip(confs, confs[1:]))
@@ -270,9 +240,9 @@ class PickStreams:
         cos = (np.trace(sim[:3, :3].T @ target[:3, :3]) - 1) / 2
         return pos <= POS_TOL and math.acos(max(-1.0, min(1.0, cos))) <= ROT_TOL
 
-    @_stream("inverse-kinematics")
+    @stream_method("inverse-kinematics")
     def inverse_kinematics(self, obj: str, grasp: Grasp, q: BaseConf, rng: np.random.Generator,
-                           pose=None) -> ArmConf | StreamFailure:
+                           pose=None) -> ArmConf | Failed:
         """Grasp and pre-grasp joints: within limits, pose verified, collision-free (the target
         is ignored at the grasp and along the approach), and a free straight approach.
 
@@ -291,8 +261,8 @@ class PickStreams:
         sx, sy = self.shoulder_xy(base)
         dist = math.dist((sx, sy, R.SHOULDER_Z), tuple(tcp[:3, 3]))
         if dist > MAX_REACH:
-            return StreamFailure("inverse-kinematics", "out-of-reach",
-                                 f"{grasp} is {dist:.2f} m from the shoulder (max {MAX_REACH} m)")
+            return Failed("out-of-reach",
+                          f"{grasp} is {dist:.2f} m from the shoulder (max {MAX_REACH} m)")
         inv_base = np.linalg.inv(base_matrix(base))
         t_grasp, t_pre = inv_base @ tcp, inv_base @ pre
         ik = w.ik
@@ -332,22 +302,21 @@ class PickStreams:
         finally:
             w.counters.ik_solves += ik.solves - before
         if not solved:
-            return StreamFailure("inverse-kinematics", "ik-unreachable",
-                                 f"no joint solution for {grasp} from {q} ({IK_RESTARTS + 2} starts)")
+            return Failed("ik-unreachable",
+                          f"no joint solution for {grasp} from {q} ({IK_RESTARTS + 2} starts)")
         worst = max(hits, key=hits.get)
-        return _hit("inverse-kinematics", "collision", f"{solved} solution(s), all in collision; "
-                    f"most often with {worst}", worst)
+        return Failed("collision", f"{solved} solution(s), all in collision; most often with {worst}")
 
     # ------------------------------------------------------------ arm motion
-    @_stream("plan-arm-motion")
+    @stream_method("plan-arm-motion")
     def plan_arm_motion(self, q: BaseConf, arm_conf: ArmConf, rng: np.random.Generator
-                        ) -> ArmTraj | StreamFailure:
+                        ) -> ArmTraj | Failed:
         """Current arm -> pre-grasp (straight if free, else through a lifted or the ready
         posture, else RRT-Connect) -> grasp (straight)."""
         return self.arm_path(q.as_tuple(), self.world.arm, arm_conf, rng)
 
     def arm_path(self, base, start, arm_conf: ArmConf, rng: np.random.Generator,
-                 fingers: float | None = None) -> ArmTraj | StreamFailure:
+                 fingers: float | None = None) -> ArmTraj | Failed:
         """plan-arm-motion's path from `start` (the held box, if any, checked along it)."""
         start = np.array(start)
         pre, goal = np.array(arm_conf.pregrasp), np.array(arm_conf.joints)
@@ -356,7 +325,7 @@ class PickStreams:
         free = lambda c: self.cc.check(base, tuple(c), fingers=fingers) is None   # noqa: E731
         hit = self.cc.check(base, tuple(start), fingers=fingers)
         if hit:
-            return _hit("plan-arm-motion", "collision", f"start configuration hits {hit}", hit)
+            return Failed("collision", f"start configuration hits {hit}")
         # From the tucked arm the straight line to a pre-grasp failed in 27 of 32 generated
         # queries (the folded links sweep through the base or the table edge;
         # benchmarks/bench_motion.py); lifting the arm over the base first at its current
@@ -369,7 +338,7 @@ class PickStreams:
             path = rrt_connect(start, pre, lambda: rng.uniform(lo, hi), free, plain_diff, ARM_RES,
                                step_size=6.0, rng=rng, max_iterations=300)
             if path is None:
-                return StreamFailure("plan-arm-motion", "motion-failed", "RRT-Connect gave up reaching the pre-grasp")
+                return Failed("motion-failed", "RRT-Connect gave up reaching the pre-grasp")
             path = shortcut(path, free, plain_diff, ARM_RES, rng)
         path = [tuple(float(v) for v in c) for c in path] + [tuple(arm_conf.joints)]
         length = sum(joint_distance(a, b) for a, b in zip(path, path[1:]))
@@ -377,23 +346,23 @@ class PickStreams:
 
     # ------------------------------------------------------------ whole-chain probe
     def direction_feasible(self, obj: str, direction, rng: np.random.Generator, bases: int = 12
-                           ) -> tuple[bool, StreamFailure | ArmConf]:
+                           ) -> tuple[bool, Failed | ArmConf]:
         """Whether some base reaches a collision-free grasp from this direction (tests, labels)."""
         d = self.grasp_direction(obj, direction)
-        if isinstance(d, StreamFailure):
+        if isinstance(d, Failed):
             return False, d
         g = self.grasp(obj, d)
-        if isinstance(g, StreamFailure):
+        if isinstance(g, Failed):
             return False, g
-        last: StreamFailure | None = None
+        last: Failed | None = None
         for _ in range(bases):
             q = self.base_position(obj, g, rng.uniform(0, 1, 3))
-            if isinstance(q, StreamFailure):
+            if isinstance(q, Failed):
                 last = q
                 continue
             a = self.inverse_kinematics(obj, g, q, rng)
-            if isinstance(a, StreamFailure):
+            if isinstance(a, Failed):
                 last = a
                 continue
             return True, a
-        return False, last if last is not None else StreamFailure("sample-base-position", "out-of-reach", "no base tried")
+        return False, last if last is not None else Failed("out-of-reach", "no base tried")

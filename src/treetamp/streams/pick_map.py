@@ -14,8 +14,10 @@ engine kind (engine/kinds.py) over PickStreams:
 | move-free-arm          | Function(rng, no memo)       | RRT-Connect when the direct path is blocked |
 
 Nothing is memoised that reads the simulator's changing state (the hand, later the boxes);
-the motions' lengths are the node's motion cost (eq. 2). The actions update the World:
-base moved, box attached or released, so later streams see them.
+the motions' lengths are the node's motion cost (eq. 2). The streams return their value or
+the engine's `Failed` themselves (sample-grasp names the body in the way as culprits), so
+the map binds them as they are. The actions update the World: base moved, box attached or
+released, so later streams see them.
 """
 from __future__ import annotations
 
@@ -24,25 +26,7 @@ from typing import Any
 import numpy as np
 
 from treetamp.engine.kinds import Failed, Function, ListFn, Sampler
-from treetamp.world.types import DIRECTIONS, StreamFailure, base_distance
-
-
-def _out(value: Any, blame: bool = False):
-    """A stream's value as engine outputs, a StreamFailure as the engine's Failed.
-
-    `blame=True` (sample-grasp only): the box the free-floating hand hits at a grasp is
-    named as in the way, with its initial pose's object as scene_problem_text names it; the
-    engine's blame (search/expand.py) then asks for skeletons that move it first. The hand
-    probe does not depend on any sample, so what it hits closes that side for every base.
-    What a sampled base, placement, IK solution or motion hits says little: the next sample
-    may miss it. Blamed from those, bystander boxes next to an unreachable target opened 52
-    futile set-aside skeletons in one trial (unreachable-0-014), and placements next to a
-    box made skeletons that move it open first in a rearrange one."""
-    if isinstance(value, StreamFailure):
-        body = value.body if blame else ""
-        culprits = (body, f"p-{body}") if body else ()
-        return Failed(value.reason, value.detail, culprits=culprits)
-    return (value,)
+from treetamp.world.types import DIRECTIONS, base_distance
 
 
 def _length(traj) -> float:
@@ -52,24 +36,19 @@ def _length(traj) -> float:
 def pick_stream_map(streams) -> dict[str, Any]:
     s = streams
     return {
-        "sample-grasp-direction": ListFn(lambda o: list(DIRECTIONS),
-                                         map=lambda o, d: _out(s.grasp_direction(o, d)), memo=True),
-        "sample-grasp": Function(lambda o, d: _out(s.grasp(o, d), blame=True), memo=False,
-                                 deterministic=True),
+        "sample-grasp-direction": ListFn(lambda o: list(DIRECTIONS), map=s.grasp_direction, memo=True),
+        "sample-grasp": Function(s.grasp, memo=False, deterministic=True),
         "sample-base-position": Sampler(
-            lambda o, p, d, g, seed: _out(s.base_position(o, g, np.asarray(seed, dtype=float), p)),
-            dim=3),
-        "plan-free-motion": Function(lambda q1, q2, rng: _out(s.plan_free_motion(q1, q2, rng)),
-                                     rng=True, memo=False, cost=_length),
+            lambda o, p, d, g, seed: s.base_position(o, g, np.asarray(seed, dtype=float), p), dim=3),
+        "plan-free-motion": Function(s.plan_free_motion, rng=True, memo=False, cost=_length),
         "inverse-kinematics": Function(
-            lambda o, p, g, q, rng, fluents=(): _out(s.inverse_kinematics(o, g, q, rng, p)),
+            lambda o, p, g, q, rng, fluents=(): s.inverse_kinematics(o, g, q, rng, p),
             rng=True, memo=False, fluents=True),
         "move-free-arm": Function(
-            lambda o, p, g, q, a, rng, fluents=(): _out(s.plan_arm_motion(q, a, rng)),
+            lambda o, p, g, q, a, rng, fluents=(): s.plan_arm_motion(q, a, rng),
             rng=True, memo=False, fluents=True, cost=_length),
         "sample-place-pose": Sampler(
-            lambda o, surface, seed: _out(s.placement(o, surface, np.asarray(seed, dtype=float))),
-            dim=3),
+            lambda o, surface, seed: s.placement(o, surface, np.asarray(seed, dtype=float)), dim=3),
         "dist": base_distance,
     }
 

@@ -22,19 +22,19 @@ import numpy as np
 import pybullet as p
 
 from treetamp.streams.grasps import APPROACH
-from treetamp.streams.pick import LIFT, PickStreams, _hit, _stream
+from treetamp.engine.kinds import Failed
+from treetamp.streams.pick import LIFT, PickStreams, stream_method
 from treetamp.world import robot as R
 from treetamp.world.collision import PROBE_PARK
 from treetamp.world.goals import surface_rect
 from treetamp.world.placing import placement_from_seed
 from treetamp.world.sim import base_matrix
-from treetamp.world.motion import edge_free, plain_diff, rrt_connect, shortcut, via_path
-from treetamp.world.types import ArmConf, ArmTraj, BaseConf, BaseTraj, Placement, StreamFailure, joint_distance
+from treetamp.world.motion import ARM_RES, edge_free, plain_diff, rrt_connect, shortcut, via_path
+from treetamp.world.types import ArmConf, ArmTraj, BaseConf, BaseTraj, Placement, joint_distance
 
 PLACE_GAP = 0.01          # m a box set down in a region keeps from every other body
 PULL, RAISE = 0.15, 0.10  # m: after a lift or a back-out, the hand comes in and up so much
 ASIDE_GAP = 0.05          # m on a table top: room for the hand beside it, now and later
-ARM_RES = np.full(7, 0.05)
 # Postures to drive with a box in the hand, tried in order: the hand raised over the base
 # so that the box hangs above every table (its bottom at 0.85-0.9 m) within 0.13-0.16 m of
 # the base's centre. Chosen from 840 postures on a grid (joints 1, 2, 4, 6) as those that
@@ -53,24 +53,24 @@ STOWED = frozenset((R.TUCKED,) + CARRY)
 
 class PlaceStreams(PickStreams):
     # ------------------------------------------------------------ sample-place-pose
-    @_stream("sample-place-pose")
-    def placement(self, obj: str, surface: str, seed) -> Placement | StreamFailure:
+    @stream_method("sample-place-pose")
+    def placement(self, obj: str, surface: str, seed) -> Placement | Failed:
         w = self.world
         self._obj_size(obj)
         try:
             table = surface_rect(w.spec, surface)[0]
             got = placement_from_seed(w.spec, obj, surface, seed)
         except KeyError:
-            return StreamFailure("sample-place-pose", "unknown-surface", f"no table or region {surface!r}")
+            return Failed("unknown-surface", f"no table or region {surface!r}")
         if got is None:
-            return StreamFailure("sample-place-pose", "no-room", f"{obj} is wider than {surface} at this yaw")
+            return Failed("no-room", f"{obj} is wider than {surface} at this yaw")
         x, y, z, yaw = got
         pose = Placement(obj, surface, x, y, z, yaw)
         gap = ASIDE_GAP if surface == table else PLACE_GAP
         hit = self._placement_hit(obj, pose, table, gap)
         if hit:
-            return _hit("sample-place-pose", "occupied", f"{obj} on {surface} at ({x:.3f}, {y:.3f}) "
-                        f"comes within {gap * 100:.0f} cm of {hit}", hit)
+            return Failed("occupied", f"{obj} on {surface} at ({x:.3f}, {y:.3f}) "
+                          f"comes within {gap * 100:.0f} cm of {hit}")
         return pose
 
     def _placement_hit(self, obj: str, pose: Placement, table: str, gap: float) -> str | None:
@@ -108,7 +108,7 @@ class PlaceStreams(PickStreams):
             w.sync()
 
     # ------------------------------------------------------------ leaving a grasp
-    def stow(self, base, rng: np.random.Generator) -> ArmTraj | StreamFailure | None:
+    def stow(self, base, rng: np.random.Generator) -> ArmTraj | Failed | None:
         """The arm's way out of a grasp or a placement to a posture to drive or reach from;
         None when it is in one already."""
         w = self.world
@@ -129,14 +129,14 @@ class PlaceStreams(PickStreams):
         ignore = (w.released,) if (w.released and not holding) else ()
         hit = self.cc.check(base, start, fingers=fingers, ignore=ignore)
         if hit:
-            return _hit("plan-free-motion", "stow-failed", f"the arm where it stands hits {hit}", hit)
+            return Failed("stow-failed", f"the arm where it stands hits {hit}")
         for out in exits:
             first = self._straight_to(base, start, out, fingers, ignore)
             if not isinstance(first, str):
                 break
         else:
-            return _hit("plan-free-motion", "stow-failed",
-                        f"the arm cannot {'lift ' + w.held[0] if holding else 'back out'}: {first}", first)
+            what = "lift " + w.held[0] if holding else "back out"
+            return Failed("stow-failed", f"the arm cannot {what}: {first}")
         via = [start, first]
         # Then pull the hand in towards the shoulder and up, in a straight line, before the
         # joint-space move: straight from the grasp, the joints swing the hand sideways into
@@ -146,11 +146,11 @@ class PlaceStreams(PickStreams):
             via.append(pulled)
         free = lambda c: self.cc.check(base, tuple(c), fingers=fingers) is None   # noqa: E731
         goals = CARRY if holding else (R.TUCKED,)
-        last, body = "no posture", ""
+        last = "no posture"
         for i, goal in enumerate(goals):
             hit = self.cc.check(base, goal, fingers=fingers)
             if hit:
-                last, body = f"posture {i} hits {hit}", body or hit
+                last = f"posture {i} hits {hit}"
                 continue
             path = self._free_path(np.array(via[-1]), np.array(goal), free, rng)
             if path is None:
@@ -159,7 +159,7 @@ class PlaceStreams(PickStreams):
             full = [tuple(via[0])] + [tuple(float(v) for v in c) for c in via[1:-1]] + \
                 [tuple(float(v) for v in c) for c in path]
             return ArmTraj(tuple(full), sum(joint_distance(a, b) for a, b in zip(full, full[1:])))
-        return _hit("plan-free-motion", "stow-failed", f"no way to a posture to drive with: {last}", body)
+        return Failed("stow-failed", f"no way to a posture to drive with: {last}")
 
     def _pull_in(self, base, arm, fingers: float) -> tuple | None:
         # Only the exit may touch the box just let go (validate ignores it on that edge).
@@ -212,29 +212,29 @@ class PlaceStreams(PickStreams):
         return None if path is None else shortcut(path, free, plain_diff, ARM_RES, rng)
 
     # ------------------------------------------------------------ the motions, stow first
-    @_stream("plan-free-motion")
+    @stream_method("plan-free-motion")
     def plan_free_motion(self, q_from: BaseConf, q_to: BaseConf, rng: np.random.Generator
-                         ) -> BaseTraj | StreamFailure:
+                         ) -> BaseTraj | Failed:
         stow = self.stow(q_from.as_tuple(), rng)
-        if isinstance(stow, StreamFailure):
+        if isinstance(stow, Failed):
             return stow
         arm = stow.path[-1] if stow is not None else self.world.arm
         traj = self.base_path(q_from, q_to, arm, rng)
-        if isinstance(traj, StreamFailure) or stow is None:
+        if isinstance(traj, Failed) or stow is None:
             return traj
         return BaseTraj(traj.waypoints, traj.length + stow.length, stow)
 
-    @_stream("plan-arm-motion")
+    @stream_method("plan-arm-motion")
     def plan_arm_motion(self, q: BaseConf, arm_conf: ArmConf, rng: np.random.Generator
-                        ) -> ArmTraj | StreamFailure:
+                        ) -> ArmTraj | Failed:
         base = q.as_tuple()
         stow = self.stow(base, rng)
-        if isinstance(stow, StreamFailure):
-            return StreamFailure("plan-arm-motion", stow.reason, stow.detail, stow.body)
+        if isinstance(stow, Failed):
+            return stow
         if stow is None:
             return self.arm_path(base, self.world.arm, arm_conf, rng)
         # One arm motion: the fingers stay as the box was let go (validate replays it so).
         traj = self.arm_path(base, stow.path[-1], arm_conf, rng, fingers=self.world.fingers)
-        if isinstance(traj, StreamFailure):
+        if isinstance(traj, Failed):
             return traj
         return ArmTraj(stow.path + traj.path[1:], stow.length + traj.length)

@@ -129,10 +129,3 @@ def write_replay(spec: SceneSpec, segments: Sequence, path: str | Path, **opts) 
     h, w = rep.frames[0].shape[:2]
     return ReplayFile(str(path), len(rep.frames), w, h, rep.duration, size, time.perf_counter() - t0)
 
-
-def write_strip(replay: Replay, path: str | Path, count: int = 4) -> None:
-    """A PNG of `count` frames side by side (for documents that cannot show a GIF)."""
-    from PIL import Image
-
-    idx = np.linspace(0, len(replay.frames) - 1, count).round().astype(int)
-    Image.fromarray(np.concatenate([replay.frames[i] for i in idx], axis=1)).save(path)

@@ -31,8 +31,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from treetamp.world import robot as R
+from treetamp.world.motion import base_diff, plain_diff
 from treetamp.world.sim import World
-from treetamp.world.types import ArmTraj, BaseTraj, Grasp, angle_diff
+from treetamp.world.types import ArmTraj, BaseTraj, Grasp
 
 BASE_SPEED = 0.5            # m/s (turning counts 0.25 m per rad, as in base path lengths)
 ARM_SPEED = 2.0             # rad/s, joint-space norm
@@ -71,16 +72,6 @@ class Timeline:
     @property
     def seconds(self) -> float:
         return sum(p.seconds for p in self.poses)
-
-
-def _base_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = b - a
-    d[2] = angle_diff(b[2], a[2])
-    return d
-
-
-def _plain_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return b - a
 
 
 def _ease(t: np.ndarray) -> np.ndarray:
@@ -155,13 +146,13 @@ def build_timeline(world: World, segments: Sequence, fps: float = 12.5,
         if kind == "base":
             way = [np.array(c.as_tuple()) for c in seg.waypoints]           # type: ignore[union-attr]
             base_path += [tuple(map(float, q)) for q in way]
-            for q in sample_path(way, frames(secs), _base_diff, np.array([1.0, 1.0, 0.25]))[1:]:
+            for q in sample_path(way, frames(secs), base_diff, np.array([1.0, 1.0, 0.25]))[1:]:
                 poses.append(Pose(tok, tuple(map(float, q)), world.arm, world.fingers, dt))
             world.apply_base(seg.waypoints[-1])                            # type: ignore[union-attr]
             tok = world.save()
         elif kind == "arm":
             path = [np.array(c, dtype=float) for c in seg.path]             # type: ignore[union-attr]
-            for a in sample_path(path, frames(secs), _plain_diff)[1:]:
+            for a in sample_path(path, frames(secs), plain_diff)[1:]:
                 poses.append(Pose(tok, world.base, tuple(map(float, a)), world.fingers, dt))
             world.apply_arm(tuple(map(float, path[-1])))
             tok = world.save()
@@ -180,7 +171,7 @@ def build_timeline(world: World, segments: Sequence, fps: float = 12.5,
         if do_retreat and i == last_grasp:
             prev = motions[i - 1][1].path                                   # type: ignore[union-attr]
             back = [np.array(prev[-1], dtype=float), np.array(prev[-2], dtype=float)]
-            for a in sample_path(back, frames(RETREAT_S), _plain_diff)[1:]:
+            for a in sample_path(back, frames(RETREAT_S), plain_diff)[1:]:
                 poses.append(Pose(tok, world.base, tuple(map(float, a)), world.fingers, dt))
     last = poses[-1]
     poses.append(Pose(last.token, last.base, last.arm, last.fingers, END_HOLD_S, moving=False))

@@ -1,6 +1,6 @@
 """Random scene families of DESIGN §1: open, blocked, unreachable, cluttered; and the
 rearrangement families of DESIGN §1/§11 (place, rearrange, packing), built in
-generate_rearrange.py on the same _Builder.
+generate_rearrange.py on the same Builder.
 
 Deterministic: one numpy default_rng(seed) draws everything in a fixed order, and every
 value is rounded (mm, mrad) before it is used, so the YAML text is the same on every
@@ -15,6 +15,8 @@ Layout, per family:
 - cluttered: a larger table with 6-12 boxes, the target with 1-3 closed faces, and
   pillars on the floor that leave passages of 0.75-1.0 m for the base.
 - place, rearrange, packing: see generate_rearrange.py (goals with `(On BOX REGION)`).
+- sorting, clutter, distractors, nonmonotonic: the field's standard problem types, see
+  generate_standard.py (each physics-checked with the robot's hand probe).
 """
 from __future__ import annotations
 
@@ -27,17 +29,19 @@ from treetamp.errors import InputError
 from treetamp.world.checks import scene_problems
 from treetamp.world.scenario import Box, Obstacle, Region, SceneSpec, Table, scene_to_yaml
 
-FAMILIES = ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing", "kitchen")
+FAMILIES = ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing", "kitchen",
+            "sorting", "clutter", "distractors", "nonmonotonic")
 REARRANGE_FAMILIES = ("place", "rearrange", "packing")
+STANDARD_FAMILIES = ("sorting", "clutter", "distractors", "nonmonotonic")     # generate_standard.py
 MAX_TRIES = 200
 
 
-def _r(v: float, nd: int = 3) -> float:
+def rounded(v: float, nd: int = 3) -> float:
     v = round(float(v), nd)
     return 0.0 if v == 0 else v
 
 
-class _Builder:
+class Builder:
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
         self.tables: list[Table] = []
@@ -47,13 +51,13 @@ class _Builder:
         self.goal: str | None = None          # None: (Holding target)
 
     def u(self, lo: float, hi: float, nd: int = 3) -> float:
-        return _r(self.rng.uniform(lo, hi), nd)
+        return rounded(self.rng.uniform(lo, hi), nd)
 
     def box_size(self, hmin: float = 0.08, hmax: float = 0.18) -> tuple[float, float, float]:
         return (self.u(0.04, 0.065), self.u(0.04, 0.065), self.u(hmin, hmax))
 
     def table(self, name: str, cx: float, cy: float, sx, sy, h) -> Table:
-        t = Table(name, (_r(cx), _r(cy)), (_r(sx), _r(sy), _r(h, 2)))
+        t = Table(name, (rounded(cx), rounded(cy)), (rounded(sx), rounded(sy), rounded(h, 2)))
         self.tables.append(t)
         return t
 
@@ -80,11 +84,11 @@ class _Builder:
             if keep_clear and math.hypot(x - keep_clear[0], y - keep_clear[1]) < keep_clear[2]:
                 continue
             b = Box(f"box{start + placed}", t.name, (x, y, self.u(-math.pi, math.pi)), size)
-            if self._fits(b, 0.02):
+            if self.fits(b, 0.02):
                 self.boxes.append(b)
                 placed += 1
 
-    def _fits(self, item, gap: float) -> bool:
+    def fits(self, item, gap: float) -> bool:
         from treetamp.world.checks import solids
         from treetamp.world.geometry import planar_penetration
         trial = self.spec("trial", "trial", (99.0, 99.0, 0.0), extra=item)
@@ -103,7 +107,7 @@ class _Builder:
         boxes = list(self.boxes) + ([extra] if isinstance(extra, Box) else [])
         obstacles = list(self.obstacles) + ([extra] if isinstance(extra, Obstacle) else [])
         goal = goal or self.goal or f"(Holding {target})"
-        return SceneSpec(name, family, tuple(_r(v) for v in base), tuple(self.tables), tuple(obstacles),
+        return SceneSpec(name, family, tuple(rounded(v) for v in base), tuple(self.tables), tuple(obstacles),
                          tuple(boxes), goal, f"generated:{family}", tuple(self.regions))
 
     def robot_start(self, name: str, family: str, clearance=(0.5, 1.3)) -> SceneSpec | None:
@@ -127,17 +131,17 @@ class _Builder:
         return None
 
 
-def _target(b: _Builder, t: Table, inset: tuple[float, float]) -> tuple[Box, float, float, float]:
+def target_box(b: Builder, t: Table, inset: tuple[float, float]) -> tuple[Box, float, float, float]:
     x, y, ang = b.edge_frame(t, b.u(*inset))
     k = int(b.rng.integers(4))
-    yaw = _r(math.atan2(math.sin(ang + k * math.pi / 2), math.cos(ang + k * math.pi / 2)))
+    yaw = rounded(math.atan2(math.sin(ang + k * math.pi / 2), math.cos(ang + k * math.pi / 2)))
     size = b.box_size(0.1, 0.18)
-    box = Box("box0", t.name, (_r(x), _r(y), yaw), size)
+    box = Box("box0", t.name, (rounded(x), rounded(y), yaw), size)
     b.boxes.append(box)
     return box, x, y, ang
 
 
-def _blockers(b: _Builder, t: Table, x: float, y: float, ang: float, size, sides: list[str]) -> None:
+def _blockers(b: Builder, t: Table, x: float, y: float, ang: float, size, sides: list[str]) -> None:
     """Close faces of the target (inward, left, right of the edge frame) with walls or boxes."""
     ux, uy = math.cos(ang), math.sin(ang)
     # The target's footprint radius along each frame axis (it is aligned with the frame).
@@ -149,12 +153,12 @@ def _blockers(b: _Builder, t: Table, x: float, y: float, ang: float, size, sides
         else:
             # Beyond the open fingers of a grasp from the edge (they reach 7 cm from the
             # axis), close enough that the 21 cm wide hand cannot come from this side.
-            gap = _r(max(0.012, 0.07 - ext) + b.u(0.01, 0.025))
-        yaw = _r(math.atan2(diry, dirx))
+            gap = rounded(max(0.012, 0.07 - ext) + b.u(0.01, 0.025))
+        yaw = rounded(math.atan2(diry, dirx))
         if b.rng.uniform() < 0.5:
             thick, length, height = 0.02, b.u(0.15, 0.3), b.u(0.1, 0.25)
             if side != "in":
-                length = _r(min(length, 2 * ext))
+                length = rounded(min(length, 2 * ext))
         else:
             bs = b.box_size(size[2] * 0.8, 0.2)
             thick, length, height = bs
@@ -165,25 +169,25 @@ def _blockers(b: _Builder, t: Table, x: float, y: float, ang: float, size, sides
             back = length / 2 - ext + 0.005
             cx, cy = cx - ux * max(0.0, back), cy - uy * max(0.0, back)
         if thick == 0.02:
-            item = Obstacle(f"wall{i}", t.name, (_r(cx), _r(cy), yaw), (thick, length, height))
+            item = Obstacle(f"wall{i}", t.name, (rounded(cx), rounded(cy), yaw), (thick, length, height))
         else:
-            item = Box(f"box{len(b.boxes)}", t.name, (_r(cx), _r(cy), yaw), (thick, length, height))
-        if b._fits(item, 0.0):
+            item = Box(f"box{len(b.boxes)}", t.name, (rounded(cx), rounded(cy), yaw), (thick, length, height))
+        if b.fits(item, 0.0):
             (b.obstacles if isinstance(item, Obstacle) else b.boxes).append(item)
 
 
-def _shelf(b: _Builder, t: Table, x: float, y: float, ang: float, size) -> None:
+def _shelf(b: Builder, t: Table, x: float, y: float, ang: float, size) -> None:
     """A wall behind the target carrying a slab over it: closes +z."""
     ux, uy = math.cos(ang), math.sin(ang)
     ext = max(size[0], size[1]) / 2
     d = ext + 0.02 + 0.01
-    post = Obstacle("shelf_post", t.name, (_r(x - ux * d), _r(y - uy * d), _r(ang)),
-                    (0.02, 0.2, _r(size[2] + b.u(0.04, 0.07))))
-    slab = Obstacle("shelf", "shelf_post", (post.pose[0], post.pose[1], _r(ang)),
-                    (_r(2 * (d + ext + 0.03)), 0.2, 0.02))
-    if b._fits(post, 0.0):
+    post = Obstacle("shelf_post", t.name, (rounded(x - ux * d), rounded(y - uy * d), rounded(ang)),
+                    (0.02, 0.2, rounded(size[2] + b.u(0.04, 0.07))))
+    slab = Obstacle("shelf", "shelf_post", (post.pose[0], post.pose[1], rounded(ang)),
+                    (rounded(2 * (d + ext + 0.03)), 0.2, 0.02))
+    if b.fits(post, 0.0):
         b.obstacles.append(post)
-        if b._fits(slab, 0.0):
+        if b.fits(slab, 0.0):
             b.obstacles.append(slab)
         else:
             b.obstacles.pop()
@@ -191,14 +195,18 @@ def _shelf(b: _Builder, t: Table, x: float, y: float, ang: float, size) -> None:
 
 def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
     if family == "kitchen":
-        from treetamp.world.generate_kitchen import _kitchen
+        from treetamp.world.generate_kitchen import kitchen_scene
 
-        return _kitchen(_Builder(rng), name, 2)
+        return kitchen_scene(Builder(rng), name, 2)
     if family in REARRANGE_FAMILIES:
         from treetamp.world.generate_rearrange import one_rearrange
 
         return one_rearrange(family, name, rng)
-    b = _Builder(rng)
+    if family in STANDARD_FAMILIES:
+        from treetamp.world.generate_standard import one_standard
+
+        return one_standard(family, name, rng)
+    b = Builder(rng)
     if family == "unreachable":
         s = (b.u(2.4, 3.0, 2), b.u(2.4, 3.0, 2))
         t = b.table("table1", 0.0, 0.0, s[0], s[1], b.u(0.6, 0.9, 2))
@@ -209,7 +217,7 @@ def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
     big = family == "cluttered"
     t = b.table("table1", 0.0, 0.0, b.u(1.2, 1.8, 2) if big else b.u(0.9, 1.6, 2),
                 b.u(0.8, 1.2, 2) if big else b.u(0.6, 1.0, 2), b.u(0.6, 0.9, 2))
-    target, x, y, ang = _target(b, t, (0.08, 0.25) if family == "open" else (0.1, 0.2))
+    target, x, y, ang = target_box(b, t, (0.08, 0.25) if family == "open" else (0.1, 0.2))
     if family == "blocked":
         sides = ["in", "left", "right"]
         rng.shuffle(sides)
@@ -230,7 +238,7 @@ def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
     return b.robot_start(name, family, (1.2, 1.8) if big else (0.5, 1.3))
 
 
-def _pillars(b: _Builder, t: Table, x: float, y: float, ang: float) -> None:
+def _pillars(b: Builder, t: Table, x: float, y: float, ang: float) -> None:
     """Floor pillars around the table leaving base-sized passages, never in front of the target."""
     ux, uy = math.cos(ang), math.sin(ang)
     hx, hy = t.size[0] / 2, t.size[1] / 2
@@ -249,8 +257,8 @@ def _pillars(b: _Builder, t: Table, x: float, y: float, ang: float) -> None:
             rx, ry = px - x, py - y
             if rx * ux + ry * uy > -0.2 and abs(-rx * uy + ry * ux) < 1.2:
                 continue
-            o = Obstacle(f"pillar{i}", "floor", (_r(px), _r(py), 0.0), (0.3, w, b.u(0.8, 1.5)))
-            if b._fits(o, 0.7):
+            o = Obstacle(f"pillar{i}", "floor", (rounded(px), rounded(py), 0.0), (0.3, w, b.u(0.8, 1.5)))
+            if b.fits(o, 0.7):
                 b.obstacles.append(o)
                 break
 

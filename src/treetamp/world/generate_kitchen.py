@@ -15,39 +15,42 @@ from dataclasses import replace
 
 import numpy as np
 
-from treetamp.world.generate import _Builder, _r, first_valid
-from treetamp.world.generate_rearrange import _second_table, _tray, _wrap
+from treetamp.world.generate import Builder, first_valid, rounded
+from treetamp.world.generate_rearrange import edge_tray, second_table, wrap_yaw
 from treetamp.world.scenario import Box, SceneSpec
 
 MAX_BOXES = 4
 
 
 def _overlap(a, b, gap: float = 0.03) -> bool:
+    """Whether two axis-aligned regions come closer than `gap` (exactly `gap` apart is clear).
+    This arithmetic decides which scenes are drawn, and on the millimetre grid distances tie:
+    in bounds form (or geometry.rects_overlap) 359 of 1.4 M grid cases would decide otherwise."""
     return (abs(a.center[0] - b.center[0]) < (a.size[0] + b.size[0]) / 2 + gap
             and abs(a.center[1] - b.center[1]) < (a.size[1] + b.size[1]) / 2 + gap)
 
 
-def _kitchen(b: _Builder, name: str, n: int) -> SceneSpec | None:
+def kitchen_scene(b: Builder, name: str, n: int) -> SceneSpec | None:
     t1 = b.table("table1", 0.0, 0.0, b.u(1.0, 1.6, 2), b.u(0.7, 1.0, 2), b.u(0.6, 0.9, 2))
     for i in range(n):
         for _ in range(60):
             x, y, ang = b.edge_frame(t1, b.u(0.08, 0.22))
-            yaw = _wrap(ang + int(b.rng.integers(4)) * math.pi / 2)
-            box = Box(f"box{i}", t1.name, (_r(x), _r(y), yaw), b.box_size(0.08, 0.14))
-            if b._fits(box, 0.12):
+            yaw = wrap_yaw(ang + int(b.rng.integers(4)) * math.pi / 2)
+            box = Box(f"box{i}", t1.name, (rounded(x), rounded(y), yaw), b.box_size(0.08, 0.14))
+            if b.fits(box, 0.12):
                 b.boxes.append(box)
                 break
         else:
             return None
-    plate = _tray(b, t1, 0.2, 0.2, "plate1")
+    plate = edge_tray(b, t1, 0.2, 0.2, "plate1")
     if plate is None or any(math.hypot(bx.pose[0] - plate.center[0], bx.pose[1] - plate.center[1]) < 0.25
                             for bx in b.boxes):
         return None
-    t2 = _second_table(b, t1)
+    t2 = second_table(b, t1)
     cell = max(math.hypot(bx.size[0], bx.size[1]) for bx in b.boxes) + 0.03
-    side = _r(min(0.32, math.sqrt(n) * cell * b.u(1.0, 1.06)))
-    sink = _tray(b, t2, side, side, "sink1")
-    stove = _tray(b, t2, side, side, "stove1")
+    side = rounded(min(0.32, math.sqrt(n) * cell * b.u(1.0, 1.06)))
+    sink = edge_tray(b, t2, side, side, "sink1")
+    stove = edge_tray(b, t2, side, side, "stove1")
     if sink is None or stove is None or _overlap(sink, stove):
         return None
     b.regions += [plate, replace(sink, kind="sink"), replace(stove, kind="stove")]
@@ -63,5 +66,5 @@ def kitchen_scenes(count: int, seed: int, n_boxes: int = 2) -> list[SceneSpec]:
         raise ValueError(f"n_boxes must be 1..{MAX_BOXES}")
     rng = np.random.default_rng(seed)
     prefix = "kitchen" if n_boxes == 2 else f"kitchen{n_boxes}"
-    return [first_valid(lambda nm: _kitchen(_Builder(rng), nm, n_boxes), f"{prefix}-{seed}-{i:03d}", "kitchen")
+    return [first_valid(lambda nm: kitchen_scene(Builder(rng), nm, n_boxes), f"{prefix}-{seed}-{i:03d}", "kitchen")
             for i in range(count)]

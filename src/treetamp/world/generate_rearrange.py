@@ -1,7 +1,7 @@
 """Rearrangement scene families of DESIGN §1/§11: place, rearrange, packing.
 
 Generated like the families of generate.py (and dispatched from there): one numpy
-default_rng(seed) draws everything in a fixed order, every value is rounded with `_r`,
+default_rng(seed) draws everything in a fixed order, every value is rounded with `rounded`,
 and a scene is rejection-sampled until scene_problems(spec, {}) is empty. The same
 (family, count, seed) gives the same YAML text.
 
@@ -47,7 +47,7 @@ import math
 import numpy as np
 
 from treetamp.world.geometry import Solid, planar_penetration
-from treetamp.world.generate import _Builder, _r, _target, first_valid
+from treetamp.world.generate import Builder, first_valid, rounded, target_box
 from treetamp.world.scenario import Box, Obstacle, Region, SceneSpec, Table
 
 PARK = 0.25              # m: side of the square kept free for the blockers
@@ -60,11 +60,11 @@ def _footprint(item, pad: float = 0.0) -> Solid:
                  item.size[0] / 2 + pad, item.size[1] / 2 + pad, 0.0, 1.0)
 
 
-def _wrap(a: float) -> float:
-    return _r(math.atan2(math.sin(a), math.cos(a)))
+def wrap_yaw(a: float) -> float:
+    return rounded(math.atan2(math.sin(a), math.cos(a)))
 
 
-def _second_table(b: _Builder, t1: Table) -> Table:
+def second_table(b: Builder, t1: Table) -> Table:
     """table2 beside one side of table1 with 1.0-2.0 m of floor between them."""
     side = int(b.rng.integers(4))
     gap = b.u(1.0, 2.0)
@@ -78,7 +78,7 @@ def _second_table(b: _Builder, t1: Table) -> Table:
     return b.table("table2", cx, cy, sx, sy, h)
 
 
-def _tray(b: _Builder, t: Table, sx: float, sy: float, name: str = "tray1") -> Region | None:
+def edge_tray(b: Builder, t: Table, sx: float, sy: float, name: str = "tray1") -> Region | None:
     """An axis-aligned region whose centre is 0.12-0.25 m from a random edge of t."""
     side = int(b.rng.integers(4))
     depth, width = (sx, sy) if side % 2 == 0 else (sy, sx)
@@ -93,19 +93,19 @@ def _tray(b: _Builder, t: Table, sx: float, sy: float, name: str = "tray1") -> R
     ux, uy = round(math.cos(ang)), round(math.sin(ang))
     d = half_out - inset
     cx, cy = t.center[0] + ux * d - uy * along, t.center[1] + uy * d + ux * along
-    return Region(name, t.name, (_r(cx), _r(cy)), (_r(sx), _r(sy)))
+    return Region(name, t.name, (rounded(cx), rounded(cy)), (rounded(sx), rounded(sy)))
 
 
 # ---------------------------------------------------------------- place
 
-def _place(b: _Builder, name: str) -> SceneSpec | None:
+def _place(b: Builder, name: str) -> SceneSpec | None:
     t1 = b.table("table1", 0.0, 0.0, b.u(0.9, 1.6, 2), b.u(0.6, 1.0, 2), b.u(0.6, 0.9, 2))
-    _, x, y, _ = _target(b, t1, (0.08, 0.25))
+    _, x, y, _ = target_box(b, t1, (0.08, 0.25))
     b.random_boxes(t1, int(b.rng.integers(0, 4)), 1, (x, y, 0.12))
-    t2 = _second_table(b, t1)
+    t2 = second_table(b, t1)
     sx = b.u(0.18, 0.3)
-    sy = _r(min(0.3, max(0.18, sx + b.u(-0.03, 0.03))))
-    tray = _tray(b, t2, sx, sy)
+    sy = rounded(min(0.3, max(0.18, sx + b.u(-0.03, 0.03))))
+    tray = edge_tray(b, t2, sx, sy)
     if tray is None:
         return None
     b.regions.append(tray)
@@ -143,24 +143,24 @@ def packing_layout(spec: SceneSpec, region: str = "tray1") -> list[tuple[str, fl
     return out
 
 
-def _packing(b: _Builder, name: str, n_boxes: int | None) -> SceneSpec | None:
+def _packing(b: Builder, name: str, n_boxes: int | None) -> SceneSpec | None:
     n = int(b.rng.integers(3, 6))
     n = n_boxes if n_boxes is not None else n
     t1 = b.table("table1", 0.0, 0.0, b.u(0.9, 1.6, 2), b.u(0.6, 1.0, 2), b.u(0.6, 0.9, 2))
     for i in range(n):
         for _ in range(60):
             x, y, ang = b.edge_frame(t1, b.u(0.08, 0.25))
-            yaw = _wrap(ang + int(b.rng.integers(4)) * math.pi / 2)
-            box = Box(f"box{i}", t1.name, (_r(x), _r(y), yaw), b.box_size())
-            if b._fits(box, 0.12):
+            yaw = wrap_yaw(ang + int(b.rng.integers(4)) * math.pi / 2)
+            box = Box(f"box{i}", t1.name, (rounded(x), rounded(y), yaw), b.box_size())
+            if b.fits(box, 0.12):
                 b.boxes.append(box)
                 break
         else:
             return None
-    t2 = _second_table(b, t1)
+    t2 = second_table(b, t1)
     cell = max(math.hypot(bx.size[0], bx.size[1]) for bx in b.boxes) + 0.03
-    side = _r(math.sqrt(n) * cell * b.u(1.0, 1.06))
-    tray = _tray(b, t2, side, side)
+    side = rounded(math.sqrt(n) * cell * b.u(1.0, 1.06))
+    tray = edge_tray(b, t2, side, side)
     if tray is None:
         return None
     b.regions.append(tray)
@@ -178,7 +178,7 @@ def packing_scenes(count: int, seed: int, n_boxes: int | None = None) -> list[Sc
         raise ValueError("n_boxes must be 1..9")
     rng = np.random.default_rng(seed)
     prefix = "packing" if n_boxes is None else f"packing{n_boxes}"
-    return [first_valid(lambda name: _packing(_Builder(rng), name, n_boxes), f"{prefix}-{seed}-{i:03d}",
+    return [first_valid(lambda name: _packing(Builder(rng), name, n_boxes), f"{prefix}-{seed}-{i:03d}",
                         "packing") for i in range(count)]
 
 
@@ -188,10 +188,10 @@ def _frame_item(cls, name, on, x, y, ang, out, lat, yaw, size):
     """An item at (out, lat) in the edge frame at (x, y, ang): out along the outward normal."""
     ux, uy = math.cos(ang), math.sin(ang)
     cx, cy = x + ux * out - uy * lat, y + uy * out + ux * lat
-    return cls(name, on, (_r(cx), _r(cy), _wrap(yaw)), tuple(_r(v) for v in size))
+    return cls(name, on, (rounded(cx), rounded(cy), wrap_yaw(yaw)), tuple(rounded(v) for v in size))
 
 
-def _pocket(b: _Builder, t: Table) -> tuple[list, float, float, float] | None:
+def _pocket(b: Builder, t: Table) -> tuple[list, float, float, float] | None:
     """box0 near an edge, walls (and a shelf) round it, blockers in front. Returns the
     pocket's items (for keeping clear) and the edge frame, or None if something does not fit."""
     rng = b.rng
@@ -215,7 +215,7 @@ def _pocket(b: _Builder, t: Table) -> tuple[list, float, float, float] | None:
     b.boxes.append(target)
     items: list = [target]
     shelf = rng.uniform() < 0.5
-    post_h = _r(size[2] + b.u(0.04, 0.07))
+    post_h = rounded(size[2] + b.u(0.04, 0.07))
     # inward wall (or the shelf's post)
     g_in = b.u(0.012, 0.03)
     d_in = ext_out + g_in + 0.01
@@ -226,21 +226,21 @@ def _pocket(b: _Builder, t: Table) -> tuple[list, float, float, float] | None:
                              (0.02, b.u(0.15, 0.25), size[2] + b.u(0.06, 0.1)))
     walls = [inward]
     for i, s in enumerate((1, -1)):         # left, right: beyond the fingers of a front grasp
-        gap = _r(max(0.012, 0.07 - ext_lat) + b.u(0.01, 0.025))
+        gap = rounded(max(0.012, 0.07 - ext_lat) + b.u(0.01, 0.025))
         h = b.u(0.1, post_h - 0.01) if shelf else b.u(size[2] + 0.06, size[2] + 0.1)
         length = 2 * ext_out
         walls.append(_frame_item(Obstacle, f"wall{i + 1}", t.name, x, y, ang, -0.005, s * (ext_lat + gap + 0.01),
                                  ang + s * math.pi / 2, (0.02, length, h)))
     for w in walls:
-        if not b._fits(w, 0.0):
+        if not b.fits(w, 0.0):
             return None
         b.obstacles.append(w)
     items += walls
     if shelf:
         half = d_in + ext_out + 0.003
-        slab = Obstacle("shelf", "shelf_post", (inward.pose[0], inward.pose[1], _wrap(ang)),
-                        (_r(2 * half), 0.2, 0.02))
-        if not b._fits(slab, 0.0):
+        slab = Obstacle("shelf", "shelf_post", (inward.pose[0], inward.pose[1], wrap_yaw(ang)),
+                        (rounded(2 * half), 0.2, 0.02))
+        if not b.fits(slab, 0.0):
             return None
         b.obstacles.append(slab)
         items.append(slab)
@@ -255,14 +255,14 @@ def _pocket(b: _Builder, t: Table) -> tuple[list, float, float, float] | None:
             sep = max(0.012, 0.07 - fronts[0][1] / 2, 0.07 - fronts[1][1] / 2) + 0.01
             lat = (sep / 2 + bs[1] / 2) * (1 if i == 0 else -1)
         blk = _frame_item(Box, f"box{i + 1}", t.name, x, y, ang, out, lat, ang, bs)
-        if not b._fits(blk, 0.0):
+        if not b.fits(blk, 0.0):
             return None
         b.boxes.append(blk)
         items.append(blk)
     return items, x, y, ang
 
 
-def _parking(b: _Builder, t: Table, items) -> Solid | None:
+def _parking(b: Builder, t: Table, items) -> Solid | None:
     """A PARK x PARK square within 0.35 m of an edge of t, clear of the pocket."""
     half = PARK / 2
     for _ in range(30):
@@ -275,7 +275,7 @@ def _parking(b: _Builder, t: Table, items) -> Solid | None:
     return None
 
 
-def _rearrange(b: _Builder, name: str) -> SceneSpec | None:
+def _rearrange(b: Builder, name: str) -> SceneSpec | None:
     t = b.table("table1", 0.0, 0.0, b.u(0.9, 1.6, 2), b.u(0.6, 1.0, 2), b.u(0.6, 0.9, 2))
     pocket = _pocket(b, t)
     if pocket is None:
@@ -296,7 +296,7 @@ def _rearrange(b: _Builder, name: str) -> SceneSpec | None:
             continue
         if any(planar_penetration(fp, _footprint(it)) > -POCKET_CLEAR for it in items):
             continue
-        if b._fits(box, 0.02):
+        if b.fits(box, 0.02):
             b.boxes.append(box)
             placed += 1
     return b.robot_start(name, "rearrange")
@@ -304,7 +304,7 @@ def _rearrange(b: _Builder, name: str) -> SceneSpec | None:
 
 def one_rearrange(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
     """One try at a scene of a rearrangement family (generate.py's rejection loop calls it)."""
-    b = _Builder(rng)
+    b = Builder(rng)
     if family == "place":
         return _place(b, name)
     if family == "packing":

@@ -1,12 +1,15 @@
 """Planar geometry of scene solids: oriented rectangles with a height range.
 
 Used by scene validation (before any simulator exists) and by the generators, so both
-agree exactly on what overlaps, what is supported and what is off its table.
+agree exactly on what overlaps, what is supported and what is off its table; and
+`rects_overlap`, the vectorised test of the base's footprint against the floor's rectangles.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -67,3 +70,21 @@ def penetration(a: Solid, b: Solid) -> float:
 def gap(a: Solid, b: Solid) -> float:
     """A lower bound on the planar distance between two rectangles (0 when they overlap)."""
     return max(0.0, -planar_penetration(a, b))
+
+
+def rects_overlap(dx, dy, yaw_a, hx_a, hy_a, yaw_b, hx_b, hy_b, touching: bool = True, tol: float = 0.0):
+    """Separating-axis test of two oriented rectangles, element-wise over NumPy broadcasting:
+    A (yaw_a, half extents hx_a, hy_a) and B, B's centre at (dx, dy) from A's.
+
+    The one rectangle test of the base's footprint: the reach-ring features
+    (heuristics/reach.py, oneview.py, the policy's straight drive) count touching as
+    overlapping (`touching=True`: apart only beyond the sum of the projections); the planar
+    base paths (world/planar.py) count touching as free (`touching=False`), and so an overlap
+    of up to `tol`."""
+    sep = False
+    for a in (yaw_a, yaw_a + math.pi / 2, yaw_b, yaw_b + math.pi / 2):
+        pa = hx_a * np.abs(np.cos(yaw_a - a)) + hy_a * np.abs(np.sin(yaw_a - a))
+        pb = hx_b * np.abs(np.cos(yaw_b - a)) + hy_b * np.abs(np.sin(yaw_b - a))
+        d = np.abs(dx * np.cos(a) + dy * np.sin(a))
+        sep = sep | (d > pa + pb if touching else d >= pa + pb - tol)
+    return ~sep

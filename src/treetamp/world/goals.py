@@ -178,6 +178,9 @@ def contradictions(spec, facts) -> list[str]:
 
 
 def _overlap(a, b) -> bool:
+    """Whether two (xmin, ymin, xmax, ymax) rectangles share interior; touching ones do not (a
+    box cannot stand on both). Not geometry.rects_overlap: regions side by side touch exactly
+    in a file's millimetre numbers, and its trigonometry would round that contact either way."""
     return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 

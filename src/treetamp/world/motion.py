@@ -11,12 +11,27 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from treetamp.world.types import angle_diff
+
 Conf = np.ndarray
 Diff = Callable[[Conf, Conf], np.ndarray]
+
+# The densify resolutions, one for planning (the streams) and the replay's check
+# (world/validate.py): every point the replay checks lies on an edge checked as densely.
+BASE_RES = np.array([0.02, 0.02, 0.05])      # m, m, rad of the base (x, y, yaw)
+ARM_RES = np.full(7, 0.05)                   # rad per arm joint
+BASE_RES.flags.writeable = ARM_RES.flags.writeable = False
 
 
 def plain_diff(a: Conf, b: Conf) -> np.ndarray:
     return b - a
+
+
+def base_diff(a: Conf, b: Conf) -> np.ndarray:
+    """b - a for base poses (x, y, yaw), the yaw difference wrapped to (-pi, pi]."""
+    d = b - a
+    d[2] = angle_diff(b[2], a[2])
+    return d
 
 
 def steps(a: Conf, b: Conf, diff: Diff, resolution: np.ndarray) -> int:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from treetamp.world.geometry import rects_overlap
+
 TOL = 1e-9             # m: a path may touch a grown obstacle's boundary, never enter it
 DISC_SIDES = 16        # polygon circumscribing the turning disc
 MAX_TURN_STEP = math.pi / 2   # waypoints split a turn so no step is ambiguous in direction
@@ -174,7 +176,7 @@ class Layer:
 
 def footprint_hits(poses: np.ndarray, rects: tuple[Rect, ...], foot: Footprint) -> np.ndarray:
     """(N,) index of the first rectangle each pose's footprint overlaps, -1 where free
-    (separating axes of two rectangles; touching counts as free)."""
+    (geometry.rects_overlap; touching, or an overlap of up to TOL, counts as free)."""
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     out = np.full(len(poses), -1)
     if not rects or not len(poses):
@@ -185,14 +187,7 @@ def footprint_hits(poses: np.ndarray, rects: tuple[Rect, ...], foot: Footprint) 
     fy = poses[:, 1][:, None] + s * foot.cx + c * foot.cy
     r = np.array([(q.x, q.y, q.yaw, q.hx, q.hy) for q in rects])
     rx, ry, ryaw, rhx, rhy = (r[:, i][None, :] for i in range(5))    # (1, M)
-    dx, dy = rx - fx, ry - fy
-    sep = np.zeros(dx.shape, dtype=bool)
-    for a in (yaw, yaw + math.pi / 2, ryaw, ryaw + math.pi / 2):
-        ax, ay = np.cos(a), np.sin(a)
-        pf = foot.hx * np.abs(np.cos(yaw - a)) + foot.hy * np.abs(np.sin(yaw - a))
-        pr = rhx * np.abs(np.cos(ryaw - a)) + rhy * np.abs(np.sin(ryaw - a))
-        sep |= np.abs(dx * ax + dy * ay) >= pf + pr - TOL
-    hit = ~sep
+    hit = rects_overlap(rx - fx, ry - fy, yaw, foot.hx, foot.hy, ryaw, rhx, rhy, touching=False, tol=TOL)
     first = np.argmax(hit, axis=1)
     return np.where(hit.any(axis=1), first, -1)
 

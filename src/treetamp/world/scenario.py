@@ -332,16 +332,6 @@ def load_scenario(path_or_builtin_name: str) -> SceneSpec:
     raise InputError(f"no such scenario file or built-in scene (built-ins: {', '.join(builtin_names())})", arg)
 
 
-def check_spec(spec: SceneSpec) -> None:
-    """Validate a SceneSpec built in code (generators); InputError naming the field."""
-    from treetamp.world.checks import scene_problems
-
-    problems = scene_problems(spec, {})
-    if problems:
-        path, message = problems[0]
-        raise InputError(f"{'.'.join(str(p) for p in path)}: {message}", spec.source)
-
-
 # ---------------------------------------------------------------- writing
 
 def _num(v: float) -> str:

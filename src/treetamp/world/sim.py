@@ -125,6 +125,9 @@ class World(BulletClient):
         # Box poses as sync last put them in the simulator; a box moved any other way (the
         # held one, a placement probe) is dropped from it by move_body, so sync resets it.
         self._sim_boxes: dict[str, tuple[float, float, float, float]] = {}
+        # Forgotten too: a stream interrupted at its solve's time limit (engine/budget.py) may
+        # have stopped between a PyBullet reset and set_robot's note of it.
+        self._sim_robot = None
         self._build_scene()
         self.base: tuple[float, float, float] = tuple(spec.robot_base)
         self.arm: tuple[float, ...] = R.TUCKED

@@ -105,16 +105,6 @@ class ArmTraj:
     length: float
 
 
-@dataclass(frozen=True)
-class StreamFailure:
-    """A typed stream failure: reason is a short code, detail names e.g. the colliding body."""
-
-    stream: str
-    reason: str
-    detail: str = ""
-    body: str = ""                # the body in the way, when a collision stopped the stream
-
-
 def angle_diff(a: float, b: float) -> float:
     """a - b wrapped to (-pi, pi]."""
     d = (a - b + math.pi) % (2 * math.pi) - math.pi

@@ -21,16 +21,14 @@ import numpy as np
 
 from treetamp.world.collision import CollisionChecker
 from treetamp.world.goals import final_problems
-from treetamp.world.motion import interpolate, plain_diff
+from treetamp.world.motion import ARM_RES, BASE_RES, base_diff, interpolate, plain_diff
 from treetamp.world.scenario import SceneSpec
 from treetamp.world.sim import World, pose_matrix
-from treetamp.world.types import ArmTraj, BaseConf, BaseTraj, Grasp, angle_diff
+from treetamp.world.types import ArmTraj, BaseConf, BaseTraj, Grasp
 
 POS_TOL = 0.005
 ROT_TOL = math.radians(2.0)
 START_TOL = 1e-3
-BASE_RES = np.array([0.02, 0.02, 0.05])
-ARM_RES = np.full(7, 0.05)
 
 
 @dataclass(frozen=True)
@@ -38,12 +36,6 @@ class ValidationReport:
     ok: bool
     problems: list[str] = field(default_factory=list)
     checks: int = 0
-
-
-def _base_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = b - a
-    d[2] = angle_diff(b[2], a[2])
-    return d
 
 
 def _next_target(segments, i: int) -> str | None:
@@ -81,11 +73,11 @@ def _replay(world: World, spec: SceneSpec, segments) -> ValidationReport:
                 problems.append(f"{where}: empty base path")
                 continue
             cur = np.array(world.base)
-            if np.max(np.abs(_base_diff(cur, pts[0]))) > START_TOL:
+            if np.max(np.abs(base_diff(cur, pts[0]))) > START_TOL:
                 problems.append(f"{where}: base path starts at {seg.waypoints[0]}, robot is at "
                                 f"{BaseConf(*world.base)}")
             for a, b in zip(pts, pts[1:]):
-                for q in [a] + interpolate(a, b, _base_diff, BASE_RES):
+                for q in [a] + interpolate(a, b, base_diff, BASE_RES):
                     hit = cc.check(tuple(q), world.arm, self_check=False)
                     if hit:
                         problems.append(f"{where}: base at ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f}) hits {hit}")
