@@ -144,3 +144,35 @@ def test_learned_policy_ranks_only_the_streams_it_was_trained_for():
         assert seed.shape == (2,)
     finally:
         world.close()
+
+
+def test_a_solve_reaches_a_stream_callable_through_at_most_seven_files():
+    """cli -> planner -> engine.solve -> the search -> the runner -> the callable: one
+    direction, no file twice (tracebacks a user reads stay short)."""
+    import traceback
+
+    from treetamp.cli import main
+    from treetamp.streams.place import PlaceStreams
+
+    stacks = []
+    orig = PlaceStreams.plan_free_motion
+
+    def spy(self, *args, **kwargs):
+        if not stacks:
+            stacks.append(traceback.extract_stack())
+        return orig(self, *args, **kwargs)
+    PlaceStreams.plan_free_motion = spy
+    try:
+        assert main(["solve", "open-demo", "--policy", "random", "--seed", "0"]) == 0
+    finally:
+        PlaceStreams.plan_free_motion = orig
+    files: list[str] = []
+    for frame in stacks[0][:-1]:                # up to the callable's caller
+        name = frame.filename.replace("\\", "/")
+        if "/treetamp/" in name and "/tests/" not in name:
+            short = name.split("/treetamp/")[-1]
+            if not files or files[-1] != short:
+                files.append(short)
+    files = files[files.index("cli.py"):]
+    assert len(files) == len(set(files)), files                # one direction
+    assert len(files) <= 7, files

@@ -37,6 +37,7 @@ from treetamp.engine.problem import make_problem, problem_from_pddl
 from treetamp.engine.solve import solve as _solve
 from treetamp.errors import InputError
 from treetamp.lang.reader import NotSupported  # noqa: F401 - a PDDLStream feature treetamp lacks
+from treetamp.skeleton.instantiate import condition_on_fluents
 
 PDDLProblem = namedtuple("PDDLProblem", ["domain_pddl", "constant_map", "stream_pddl", "stream_map",
                                          "init", "goal"])
@@ -450,6 +451,7 @@ def to_engine(problem: PDDLProblem, extra_init: Iterable[tuple] = ()):
     stream_map, unused = _defined_only(problem.stream_map, streams)
     engine = make_problem(domain, streams, list(problem.init) + list(extra_init), problem.goal,
                           _wild_aware(stream_map, streams), problem.constant_map, lax_init=True)
+    condition_on_fluents(engine.domain, engine.streams)     # its NotSupported, before planning
     if unused:
         engine.warnings.append("<stream map>: warning: no stream, predicate or function of the "
                                "stream file is named " + ", ".join(map(repr, unused))
@@ -504,11 +506,15 @@ class _WildFacts:
         self.facts: list[tuple] = []
         self._keys: set = set()
         self.fresh = False              # facts arrived that the skeletons have not seen
+        self.refused = ""               # what a stream asked for that treetamp does not do
 
     def add(self, output: WildOutput) -> None:
         if output.actions:
-            raise NotSupported("WildOutput(actions=...) is not supported: streams may add facts, "
-                               "not actions", "<stream map>")
+            # Raised by solve, not here: inside a stream call it would be that call's failure.
+            self.refused = ("WildOutput(actions=...) is not supported: streams may certify facts, "
+                            "not add actions")
+            self.fresh = True           # stops the search
+            return
         for f in output.facts:
             key = tuple(_content_key(x) for x in f)
             if key not in self._keys:
@@ -601,6 +607,8 @@ def solve(problem: PDDLProblem, algorithm: str = "adaptive", constraints=None, s
             left = max_time - (time.monotonic() - start)
             sol = _solve(engine_problem, policy=policy, seed=seed, time_limit=max(0.0, left), k=k,
                          stop=lambda: wild.fresh)
+            if wild.refused:
+                raise NotSupported(wild.refused, "<stream map>")
             if sol.solved or not wild.fresh or max_time - (time.monotonic() - start) <= 0:
                 break
     finally:

@@ -43,8 +43,8 @@ class StreamTimeout(Exception):
         self.interrupted = interrupted
 
 
-class _Overrun(BaseException):
-    """Raised by the alarm inside a call of `budget`; never leaves `Budget.call`'s caller."""
+class Overrun(BaseException):
+    """Raised by the alarm inside a call of `budget`; never leaves the guarded call's caller."""
 
     def __init__(self, budget: "Budget") -> None:
         super().__init__("time limit reached")
@@ -94,10 +94,9 @@ class Budget:
         return self.deadline - self.clock()
 
     def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """`fn(*args, **kwargs)`, or StreamTimeout when the budget ends it."""
-        if self.expired or (self._poll and self.clock() >= self.deadline):
-            self.expired = True
-            raise StreamTimeout(f"not called: the time limit ({self.time_limit:g} s) had passed", False)
+        """`fn(*args, **kwargs)`, or StreamTimeout when the budget ends it. (The runner's hot
+        path, StreamMapRunner._call, is this same code inline: one frame less per stream.)"""
+        self.refuse_if_over()
         try:
             # in_call > 0 only between these two lines, so wherever the alarm raises for
             # this budget (inside fn, or in this frame around a C fn such as time.sleep)
@@ -107,12 +106,23 @@ class Budget:
                 return fn(*args, **kwargs)
             finally:
                 self.in_call -= 1
-        except _Overrun as exc:
-            if exc.budget is not self:
-                raise                # an outer budget's call is what overran: unwind to it
-            over = self.clock() - self.deadline
-            raise StreamTimeout(f"interrupted at the time limit ({self.time_limit:g} s; "
-                                f"{over:.2f} s past it)", True) from None
+        except Overrun as exc:
+            raise self.interrupted(exc) from None
+
+    def refuse_if_over(self) -> None:
+        """StreamTimeout (the call is not made) once the deadline has passed."""
+        if self.expired or (self._poll and self.clock() >= self.deadline):
+            self.expired = True
+            raise StreamTimeout(f"not called: the time limit ({self.time_limit:g} s) had passed", False)
+
+    def interrupted(self, exc: "Overrun") -> StreamTimeout:
+        """The StreamTimeout for an alarm that interrupted a call; an outer budget's alarm
+        is raised on, to unwind to the call it belongs to."""
+        if exc.budget is not self:
+            raise exc
+        over = self.clock() - self.deadline
+        return StreamTimeout(f"interrupted at the time limit ({self.time_limit:g} s; "
+                             f"{over:.2f} s past it)", True)
 
     # -- the alarm (main thread only) -----------------------------------------------------
     def __enter__(self) -> "Budget":
@@ -199,7 +209,7 @@ def _on_alarm(signum: int, frame: Any) -> None:
         _Alarm.arm()
     for b in _Alarm.stack:             # the outermost overrun first: it unwinds the inner ones
         if b.expired and b.in_call:
-            raise _Overrun(b)
+            raise Overrun(b)
 
 
 def _deliver(handler: Any, signum: int, frame: Any) -> None:

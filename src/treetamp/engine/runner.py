@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from treetamp.engine.budget import Budget, StreamTimeout
+from treetamp.engine.budget import Budget, Overrun, StreamTimeout
 from treetamp.engine.globalrng import GlobalGenerators
 from treetamp.engine.kinds import (Failed, Generator, ListFn, OutputArity, Sampler, Test, as_outputs,
                                    repeats)
@@ -222,7 +222,17 @@ class StreamMapRunner:
         g = self._generators
         if g is not None and g.watching():
             return g.call(name, self.budget.call, kind.fn, *values, **kw)
-        return self.budget.call(kind.fn, *values, **kw)      # the hot path: one layer only
+        # The hot path: Budget.call inline, so a stream's callable runs one frame below this.
+        b = self.budget
+        b.refuse_if_over()
+        try:
+            b.in_call += 1
+            try:
+                return kind.fn(*values, **kw)
+            finally:
+                b.in_call -= 1
+        except Overrun as exc:
+            raise b.interrupted(exc) from None
 
     def _user(self, name: str, fn, *args, **kwargs):
         """A call of user code, kept to the budget (StreamTimeout) and watched while solves overlap."""

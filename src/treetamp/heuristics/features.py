@@ -30,6 +30,7 @@ import treetamp.world  # noqa: F401,I001  (first: it imports pybullet without it
 import pybullet as p  # noqa: E402
 
 from treetamp.streams import grasps as G
+from treetamp.streams import ring as RG
 from treetamp.world.client import RELOADS_PER_CLIENT, BulletClient, yaw_quat
 from treetamp.world.types import DIRECTIONS, Direction
 
@@ -246,8 +247,7 @@ def base_features(coarse: np.ndarray, scalars: np.ndarray, tcp, base) -> np.ndar
     bx, by, byaw = base[:, 0], base[:, 1], base[:, 2]
     bottom = float(scalars[3])
     c, s = np.cos(byaw), np.sin(byaw)
-    mx, my = R.MOUNT_XY
-    sx, sy = bx + c * mx - s * my, by + s * mx + c * my          # shoulder
+    sx, sy = RG.shoulder_of(bx, by, byaw, np)
     dx, dy = tcp[0] - sx, tcp[1] - sy
     dz = np.full_like(dx, tcp[2] + bottom - R.SHOULDER_Z)
     hd = np.hypot(dx, dy)

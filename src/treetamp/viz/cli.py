@@ -72,9 +72,9 @@ def _size(text: str) -> tuple[int, int]:
 
 def check_replay_options(args: argparse.Namespace) -> None:
     """Fail before solving when the replay could not be written (bad extension, no MP4 encoder)."""
-    from treetamp.viz.video import check_path
-
     if getattr(args, "gif", None):
+        from treetamp.viz.video import check_path      # imports PIL: only when writing one
+
         check_path(args.gif)
         fps, secs = getattr(args, "gif_fps", 12.5), getattr(args, "gif_seconds", None)
         if not 1.0 <= fps <= 60.0:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import yaml
@@ -307,7 +306,9 @@ def load_scenario_text(text: str, file: str = "<input>") -> SceneSpec:
 
 
 def _builtin_dir():
-    return resources.files("treetamp") / "data" / "scenes"
+    # The package is installed as files (pip, editable or not): a plain path, without
+    # importlib.resources' readers (zipfile and more, ~3 ms of imports per process).
+    return Path(__file__).resolve().parent.parent / "data" / "scenes"
 
 
 def builtin_names() -> list[str]:
