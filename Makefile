@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-rearrange clean
+.PHONY: demo test bench bench-rearrange bench-standard clean
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $$(command -v $(PY) || command -v python3) -m venv $(VENV)
@@ -31,6 +31,17 @@ bench: $(STAMP)
 bench-rearrange: $(STAMP)
 	$(BIN)/treetamp bench --scenes place rearrange packing --count 40 --repeats 5 \
 		--policies random,learned --workers 2 --resume --report --out bench/rearrange
+
+# The field's standard problem types (issue 22) at their largest sizes, the protocol of
+# Khodeir et al. 2023: 100 instances per type, 90 s each, both policies, 1 run per instance
+# (1000 trials: many hours on 2 cores). The scenes are written once into
+# bench/standard/scenes/TYPESIZE/ (seed 0); a rerun or --resume reuses those files.
+STANDARD := sorting:20 clutter:18 distractors:50 nonmonotonic:4 kitchen:4
+bench-standard: $(STAMP)
+	for fs in $(STANDARD); do f=$${fs%%:*}; n=$${fs##*:}; d=bench/standard/scenes/$$f$$n; \
+		test -d $$d || $(BIN)/treetamp generate $$f --size $$n --count 100 --seed 0 --out $$d || exit 1; done
+	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
+		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info

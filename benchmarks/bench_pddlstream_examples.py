@@ -20,9 +20,15 @@ the replayed state; every plan is also replayed symbolically against the example
 (init, the certified facts, each action's precondition, the goal at the end). "solved"
 means a plan within the budget that passes those checks.
 
-PDDLStream's mirror lacks a few mesh blobs; the Kuka example needs
+--cold gives every process an empty K* answer cache (a first run on a fresh machine); by
+default the runs share the user's cache. The PyBullet examples need scipy in the
+interpreter running this (pybullet-planning's motion_planners imports it); PDDLStream's
+mirror lacks a few mesh blobs, and the Kuka example needs
 `models/drake/iiwa_description/meshes/visual/link_7.obj` (../shared/peer/build_pddlstream.sh
 puts the collision mesh of the same link there).
+
+The tree used here: caelan/pddlstream 2c7d6f5, examples/pybullet/utils = pybullet-planning
+d536384, its motion = motion-planners 5632ff7 (the commits the superproject pins).
 """
 from __future__ import annotations
 
@@ -273,7 +279,6 @@ def check_pybullet(rec: Record, mod) -> str:
 
 # -- the symbolic replay: init + certified facts, preconditions, the goal ---------------------------
 def check_symbolic(rec: Record) -> str:
-    from treetamp.engine.values import ValueTable
     from treetamp.lang.pddl import parse_domain, parse_problem
     from treetamp.lang.semantics import FactIndex, Objects, applicable, derive, fact, holds, successor
 
@@ -518,6 +523,8 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=30.0, help="seconds per solve (the time limit)")
     ap.add_argument("--timeout", type=float, default=None,
                     help="seconds per process (default: budget + 60)")
+    ap.add_argument("--cold", action="store_true",
+                    help="an empty K* answer cache for every process (a first run on a fresh machine)")
     ap.add_argument("--json", help="write every row here")
     ap.add_argument("--log-dir", help="keep each run's output here")
     ap.add_argument("--one", nargs=2, metavar=("EXAMPLE", "SEED"), help=argparse.SUPPRESS)
@@ -540,6 +547,9 @@ def main(argv=None) -> int:
             cmd = [sys.executable, os.path.abspath(__file__), "--pddlstream", tree, "--budget",
                    str(args.budget), "--one", name, str(seed)]
             t = time.perf_counter()
+            cache = tempfile.TemporaryDirectory(prefix="bench-pddlstream-cache-")
+            if args.cold:
+                env["XDG_CACHE_HOME"] = cache.name
             try:
                 out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env,
                                      stdin=subprocess.DEVNULL)
@@ -552,6 +562,7 @@ def main(argv=None) -> int:
                 text = (exc.stdout or b"").decode(errors="replace") if isinstance(exc.stdout, bytes) else (exc.stdout or "")
                 row = {"example": name, "seed": seed, "found": False, "checked": False,
                        "past_budget": True, "error": f"process killed at {timeout:.0f} s"}
+            cache.cleanup()
             row["process_s"] = round(time.perf_counter() - t, 2)
             if args.log_dir:
                 Path(args.log_dir).mkdir(parents=True, exist_ok=True)
@@ -574,7 +585,8 @@ def main(argv=None) -> int:
         med = f"median {statistics.median(times):.2f} s" if times else ""
         print(f"  {name:28s} {len(ok)}/{len(mine)} {med}{f'  past budget: {over}' if over else ''}")
     print(f"{solved_all} of {len(args.examples)} examples solved on every seed "
-          f"(budget {args.budget:g} s, {args.seeds} seed(s))")
+          f"(budget {args.budget:g} s, {args.seeds} seed(s), "
+          f"{'cold' if args.cold else 'shared'} K* cache)")
     return 0
 
 

@@ -251,8 +251,12 @@ def test_instantiation_stops_at_its_deadline():
     streams = parse_streams(CARROT_STREAMS, "<s>", domain)
     problem = make_problem(domain, streams, [("Carrot", "c"), ("AtLoc", "c", "l0"), ("Loc", "l0")],
                            ("AtLoc", "c", "l0"), {"split": lambda c: None}).pddl
-    assert len(instantiate(domain, streams, problem, max_levels=8).instances) == 255
-    assert instantiate(domain, streams, problem, max_levels=8, deadline=time.monotonic()).instances == []
+    # each layer doubles the carrots: 2^12 - 1 instances in 12 layers
+    assert len(instantiate(domain, streams, problem, max_levels=12).instances) == 4095
+    late = instantiate(domain, streams, problem, max_levels=12, deadline=time.monotonic())
+    assert 2000 <= len(late.instances) < 4095
+    # small ones complete whatever the deadline (a cached planner answer needs the same text)
+    assert len(instantiate(domain, streams, problem, max_levels=8, deadline=time.monotonic()).instances) == 255
 
 
 def test_derived_exists_is_decided_per_join_with_the_same_answer():

@@ -66,6 +66,7 @@ class _FakeSource:
         self._seen, self._actions, self.reports = set(), set(), []
         self.planner_calls = 0
         self.deadline = float("inf")
+        self.seen = n
 
     def __next__(self):
         if not self.items:
@@ -185,7 +186,9 @@ def test_the_place_stream_avoids_boxes_where_they_stand_now():
         bad = [g for g in got if isinstance(g, Failed)]
         assert ok and bad and all(g.reason == "occupied" for g in bad)
         assert any("of box2" in g.detail for g in bad)     # the failure names the box in the way
-        assert all(g.culprits == () for g in bad)          # and blames nothing (sample-grasp only)
+        # and names it, with its initial pose (the engine blames it if it still stands there
+        # and most placements fail on it: search/blame.py)
+        assert all(g.culprits == ("box2", "p-box2") for g in bad if "of box2" in g.detail)
         assert all(np.hypot(g.x - 0.1, g.y - 1.7) > 0.06 for g in ok)
         # box2 moved away: its old place is free now.
         world.box_poses["box2"] = (0.3, 1.9, world.box_poses["box2"][2], 0.0)
@@ -260,32 +263,32 @@ def test_targeted_questions_ask_for_each_blamed_fact_and_for_all_of_them_once():
     from types import SimpleNamespace
 
     from treetamp.engine.skeletons import SkeletonSource
-    from treetamp.lang.ast import And, Atom, Not
+    from treetamp.lang.ast import Atom
 
     fluents = frozenset({("atpose", "box1", "p-box1"), ("atpose", "box2", "p-box2"),
                          ("atpose", "box3", "p-box3"), ("handempty",)})
     pddl = SimpleNamespace(goal=Atom("holding", ("box0",)))
     src = SkeletonSource(None, pddl, (), fluents, 5, 40, 8, 10.0)
     asked = []
-
-    def ask(p, k, max_ask=2000):
-        asked.append(p.goal)
-        return SimpleNamespace(skeletons=[])
-
-    src._ask = ask
     import treetamp.engine.skeletons as S
-    orig, S.replace = S.replace, lambda p, goal: SimpleNamespace(goal=goal)
+
+    def question(domain, streams, p, obstructions):
+        asked.append(tuple(sorted(o.fact for o in obstructions)))
+        return SimpleNamespace(problem=p, domain=None, streams=None, renames={})
+    src._ask = lambda p, k, max_ask=2000, domain=None, streams=None: SimpleNamespace(skeletons=[])
+    src.problem = SimpleNamespace(domain=None, streams=None)
+    orig, S.question = S.question, question
     try:
+        # Objects alone (no obstructions): the facts made only of blamed objects.
         src.targeted(Counter({"box1": 2, "p-box1": 2}))
-        assert asked == [And((pddl.goal, Not(Atom("atpose", ("box1", "p-box1")))))]
+        assert asked == [(("atpose", "box1", "p-box1"),)]
         src.targeted(Counter({"box1": 2, "p-box1": 2, "box2": 1, "p-box2": 1}))
-        assert asked[1:] == [And((pddl.goal, Not(Atom("atpose", ("box2", "p-box2"))))),
-                             And((pddl.goal, Not(Atom("atpose", ("box1", "p-box1"))),
-                                  Not(Atom("atpose", ("box2", "p-box2")))))]
+        assert asked[1:] == [(("atpose", "box2", "p-box2"),),
+                             (("atpose", "box1", "p-box1"), ("atpose", "box2", "p-box2"))]
         src.targeted(Counter({"box1": 5, "p-box1": 5, "box2": 3, "p-box2": 3}))
         assert len(asked) == 3                    # nothing new blamed: nothing asked again
     finally:
-        S.replace = orig
+        S.question = orig
 
 
 def test_the_hand_probe_names_the_box_in_front_only_where_moving_it_could_help():

@@ -32,7 +32,7 @@ def _table_gap(a, b) -> float:
 
 def test_families_listed():
     assert FAMILIES == ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing",
-                        "kitchen")
+                        "kitchen", "sorting", "clutter", "distractors", "nonmonotonic", "occupied", "stacking")
 
 
 @pytest.mark.parametrize("family", NEW)

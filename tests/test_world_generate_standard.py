@@ -64,13 +64,14 @@ def test_largest_size_and_goal(family):
         assert {b.on for b in spec.boxes[3:]} == {"table1", "table2"}
     else:
         assert len(spec.boxes) == 8 and on == ["box0", "box2", "box4", "box6"]
-        assert [f for f in facts if f[0] == "atpose"] == [("atpose", f"box{k}", f"p-box{k}") for k in (1, 3, 5, 7)]
+        back = [f for f in facts if f[0] == "atpose"]
+        assert back == [("atpose", f"box{k}", f"p-box{k}") for k in (1, 3, 5, 7)]
     assert all(spec.box(b).on == "table1" for b in on)
     for region in {f[2] for f in facts if f[0] == "on"}:
         g = next(r for r in spec.regions if r.name == region)
         assert g.on != "table1"
         layout = region_layout(spec, region)
-        assert layout is not None and len(layout) == len([f for f in facts if f[0] == "on" and f[2] == region])
+        assert layout is not None and len(layout) == sum(f[0] == "on" and f[2] == region for f in facts)
         w = max(max(spec.box(k).size[:2]) for k, _, _ in layout)
         for i, (_, x, y) in enumerate(layout):
             assert abs(x - g.center[0]) + w / 2 <= g.size[0] / 2 + 1e-9
@@ -92,8 +93,8 @@ def _probe(spec, obj):
         for d in DIRECTIONS:
             g = ps.grasp(obj, d)
             if isinstance(g, Failed):
-                hits[str(d)] = g.culprits[0] if g.culprits else ("shape" if "wide" in g.detail or "tall" in g.detail
-                                                                 else g.detail)
+                shape = "wide" in g.detail or "tall" in g.detail
+                hits[str(d)] = g.culprits[0] if g.culprits else "shape" if shape else g.detail
             else:
                 open_.append(str(d))
         rng = np.random.default_rng(1)
@@ -131,8 +132,8 @@ def test_every_target_graspable(family):
         assert _probe(spec, b)[2], b
     # and a target nothing could reach is refused
     far = dataclasses.replace(spec.box("box0"), pose=(0.0, 0.0, 0.0))
-    wide = dataclasses.replace(spec, tables=(dataclasses.replace(spec.tables[0], size=(3.0, 3.0, spec.tables[0].size[2])),)
-                               + spec.tables[1:], boxes=(far,) + spec.boxes[1:])
+    t1 = dataclasses.replace(spec.tables[0], size=(3.0, 3.0, spec.tables[0].size[2]))
+    wide = dataclasses.replace(spec, tables=(t1,) + spec.tables[1:], boxes=(far,) + spec.boxes[1:])
     assert "box0 cannot be grasped" in physics_problems(wide)
 
 

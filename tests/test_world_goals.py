@@ -82,8 +82,8 @@ def test_bad_regions_and_goals_name_the_line():
     assert (e.line, e.column) == (13, 12) and "unknown object 'box7'" in e.message
     e = bad(SCENE.replace("(On box1 tray1)", "(On box1 tray9)"))
     assert e.line == 13 and "unknown object 'tray9'" in e.message
-    e = bad(SCENE.replace("(On box2 table2)", "(On box2 box1)"))
-    assert (e.line, e.column) == (13, 28) and "not a table or region" in e.message
+    e = bad(SCENE.replace("(On box2 table2)", "(On box2 p-box1)"))
+    assert (e.line, e.column) == (13, 28) and "not a table, region or box" in e.message
     e = bad(SCENE.replace("size: [0.3, 0.2]", "size: [0.3]"))
     assert e.line == 12 and "region size" in e.message
 

@@ -110,7 +110,7 @@ def test_robot_start_inside_furniture():
     ("goal: (Holding box1)", "goal: (Holding box9)", "unknown object 'box9'"),
     ("name: box2", "name: box1", "duplicate name 'box1'"),
     ("robot: {base: [-1.2, 0.0, 0.0]}", "robot: {bse: [-1.2, 0.0, 0.0]}", "unknown field 'bse'"),
-    ("{name: box2, on: table1", "{name: box2, on: box1", "boxes move"),
+    ("{name: box2, on: table1", "{name: box2, on: box1", "off its support box1"),
 ])
 def test_bad_fields(old, new, words):
     text = GOOD.replace(old, new)

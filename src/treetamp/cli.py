@@ -182,6 +182,12 @@ def cmd_generate(args) -> int:
         if args.size > 9:
             raise InputError("--size for packing is 1..9", "<command line>")
         specs = packing_scenes(args.count, args.seed, args.size)
+    elif args.family == "stacking":
+        from treetamp.world.generate_stacking import MAX_BOXES as MAX_TOWER, stacking_scenes
+
+        if not 2 <= args.size <= MAX_TOWER:
+            raise InputError(f"--size for stacking is 2..{MAX_TOWER} (boxes in the tower)", "<command line>")
+        specs = stacking_scenes(args.count, args.seed, args.size)
     elif args.family in ("sorting", "clutter", "distractors", "nonmonotonic"):
         from treetamp.world.generate_standard import size_problem, standard_scenes
 
@@ -189,8 +195,8 @@ def cmd_generate(args) -> int:
             raise InputError(size_problem(args.family, args.size), "<command line>")
         specs = standard_scenes(args.family, args.count, args.seed, args.size)
     else:
-        raise InputError(f"family {args.family} takes no --size (kitchen, packing, sorting, clutter, "
-                         "distractors and nonmonotonic do)", "<command line>")
+        raise InputError(f"family {args.family} takes no --size (kitchen, packing, stacking, sorting, "
+                         "clutter, distractors and nonmonotonic do)", "<command line>")
     paths = write_scenes(specs, args.out)
     print(f"wrote {len(paths)} scene(s) to {args.out}")
     return 0

@@ -37,7 +37,6 @@ from treetamp.engine.problem import make_problem, problem_from_pddl
 from treetamp.engine.solve import solve as _solve
 from treetamp.errors import InputError
 from treetamp.lang.reader import NotSupported  # noqa: F401 - a PDDLStream feature treetamp lacks
-from treetamp.skeleton.instantiate import condition_on_fluents
 
 PDDLProblem = namedtuple("PDDLProblem", ["domain_pddl", "constant_map", "stream_pddl", "stream_map",
                                          "init", "goal"])
@@ -451,7 +450,6 @@ def to_engine(problem: PDDLProblem, extra_init: Iterable[tuple] = ()):
     stream_map, unused = _defined_only(problem.stream_map, streams)
     engine = make_problem(domain, streams, list(problem.init) + list(extra_init), problem.goal,
                           _wild_aware(stream_map, streams), problem.constant_map, lax_init=True)
-    condition_on_fluents(engine.domain, engine.streams)     # its NotSupported, before planning
     if unused:
         engine.warnings.append("<stream map>: warning: no stream, predicate or function of the "
                                "stream file is named " + ", ".join(map(repr, unused))

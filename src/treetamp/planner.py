@@ -158,7 +158,8 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
         stats={"iterations": st["iterations"], "nodes": st["nodes"],
                "skeletons": st["skeletons"], "skeletons_opened": st["skeletons_opened"],
                "planner_calls": st["planner_calls"],
-               "ik_calls": counters.ik_calls, "collision_checks": counters.collision_checks},
+               "ik_calls": counters.ik_calls, "collision_checks": counters.collision_checks,
+               "removable": st.get("removable", 0)},
         failure=sol.failures, stop_reason=sol.stop_reason, problems=problems,
         directions=explain_directions(result.root), segments=segments,
         tree=tree_to_dict(result) if keep_tree else None, task=the_task.name)

@@ -34,11 +34,26 @@ def _pct(x: float, signed: bool = False) -> str:
     return f"{100 * x:+.0f} %" if signed else f"{100 * x:.0f} %"
 
 
+def _removable(rows) -> dict[tuple[str, str], int]:
+    """Plans' removable actions (skeleton/removable.py) per (family, policy); rows written
+    before the column existed count 0."""
+    out: dict[tuple[str, str], int] = {}
+    for r in rows:
+        try:
+            n = int(float(r.get("removable") or 0))
+        except ValueError:
+            n = 0
+        key = (r.get("family") or "unknown", r["policy"])
+        out[key] = out.get(key, 0) + n
+    return out
+
+
 def _results_table(families: list[str], policies: list[str],
-                   groups: dict[tuple[str, str], GroupStats]) -> list[str]:
+                   groups: dict[tuple[str, str], GroupStats],
+                   removable: Mapping[tuple[str, str], int] | None = None) -> list[str]:
     out = ["| family | policy | trials | success | validated | mean [s] | median [s] | p90 [s] "
-           "| median solved [s] | lost |",
-           "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "| median solved [s] | lost | removable |",
+           "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for fam in families:
         for pol in policies:
             g = groups.get((fam, pol))
@@ -47,7 +62,8 @@ def _results_table(families: list[str], policies: list[str],
             out.append(f"| {fam} | {pol} | {g.n} | {_pct(g.success)} | "
                        f"{_pct(g.validated / g.n if g.n else math.nan)} | {_s(g.time('mean'))} | "
                        f"{_s(g.time('median'))} | {_s(g.time('p90'))} | "
-                       f"{_s(g.time('median', solved_only=True))} | {g.bench_failures} |")
+                       f"{_s(g.time('median', solved_only=True))} | {g.bench_failures} | "
+                       f"{(removable or {}).get((fam, pol), 0)} |")
     return out
 
 
@@ -143,8 +159,10 @@ def build_report(out_dir: str | Path, plots_too: bool = True) -> Path:
     lines += ["## Results per family and policy", "",
               "Time: from loading the scene to the plan (skeletons included), for trials where "
               "the planner answered (a plan or \"no plan\"). *Lost*: trials the bench recorded as "
-              "an error, a crash or a timeout; they count as failures and have no time.", ""]
-    lines += _results_table(families, policies, groups)
+              "an error, a crash or a timeout; they count as failures and have no time. "
+              "*Removable*: actions of the returned plans that the goal does not need "
+              "(skeleton/removable.py), all trials together; 0 is the aim.", ""]
+    lines += _results_table(families, policies, groups, _removable(rows))
     if "unreachable" in families:
         lines += ["", "In `unreachable` the right answer is \"no plan\" (pick-only domain): its "
                       "success rate is expected near 0 and its time is how fast the planner gives up."]

@@ -21,7 +21,7 @@ COLUMNS: tuple[str, ...] = (
     "scene", "family", "policy", "repeat", "seed", "solved", "validated",
     "time_total_s", "time_search_s", "iterations", "nodes", "skeletons", "ik_calls", "failure",
     "time_load_s", "time_skeleton_s", "time_validate_s", "skeletons_opened", "collision_checks",
-    "stop_reason", "error", "scene_file", "worker", "finished_at",
+    "stop_reason", "error", "scene_file", "worker", "finished_at", "removable",
 )
 # Columns that must agree between two runs of the same trial (same seed), whatever the
 # backend or the machine: everything but times and where/when it ran.
@@ -157,6 +157,7 @@ def solve_trial(trial: Trial, settings: TrialSettings) -> dict[str, Any]:
         "skeletons": st.get("skeletons", 0), "skeletons_opened": st.get("skeletons_opened", 0),
         "ik_calls": st.get("ik_calls", 0), "collision_checks": st.get("collision_checks", 0),
         "failure": format_failure(r.failure), "stop_reason": r.stop_reason,
+        "removable": st.get("removable", 0),
     }
 
 

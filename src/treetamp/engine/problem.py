@@ -19,6 +19,7 @@ from treetamp.lang.ast import (And, Atom, Domain, Exists, Forall, FuncTerm, Impl
                                Problem as PddlProblem, StreamFile)
 from treetamp.lang.pddl import parse_domain
 from treetamp.lang.streams import parse_streams
+from treetamp.skeleton.instantiate import condition_on_fluents
 
 CONNECTIVES = {"and", "or", "not", "imply", "exists", "forall"}
 
@@ -76,6 +77,9 @@ def make_problem(domain: str | Path | Domain, streams: str | Path | StreamFile |
     (PDDLStream's rule, treetamp.pddlstream): an initial fact whose predicate neither file
     declares is dropped with a warning instead of refused (nothing can read it)."""
     dom, sfile_ast = _parsed(domain, streams)
+    # A stream conditioned on an action effect: the rewrite every consumer of the problem
+    # (skeletons, replays, removable-action checks) must see alike; NotSupported up front.
+    dom, sfile_ast = condition_on_fluents(dom, sfile_ast)
     dfile = dom.file
     table = ValueTable()
     declared = {c.name for c in dom.constants}

@@ -81,6 +81,18 @@ class StreamMapRunner:
         """The initial fluent facts (the root state without its world token)."""
         return self._root[0] if self.world is not None else self._root
 
+    def standing(self, state) -> frozenset:
+        """The initial fluent facts still true at `state` (what a failure's blame may name)."""
+        return (state[0] if self.world is not None else state) & self.root_facts()
+
+    def pure(self, step: Step) -> bool:
+        """Whether the step's answer depends on its inputs alone: a stream without fluents,
+        in a problem without a world (a simulator's streams read where things stand)."""
+        if self.world is not None or not isinstance(step, StreamStep):
+            return False
+        kind = self.p.stream_map.get(step.stream)
+        return kind is not None and not kind.fluents
+
     def decision(self, step: Step) -> Decision | None:
         if isinstance(step, StreamStep) and not step.negated:
             kind = self.p.stream_map.get(step.stream)

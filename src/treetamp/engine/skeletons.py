@@ -3,14 +3,14 @@
 Rounds: k skeletons first; when the search has opened them all, 2k, 4k, ... up to max_k
 (each round re-asks K*, whose cache makes the repeat cheap, and yields only new ones).
 
-Targeted skeletons: when failures blame real objects that a branch never acts on (the
-search's failure-guided rule, mcts._Skeletons), every initial fluent fact made only of
-blamed objects, e.g. `(AtPose b p-b)` of the block standing where `a` must go, gets its own
-question to K*: the same problem with the goal `GOAL and (not FACT)`. Every plan of that
-goal is a plan of the original, and its cheapest ones are exactly "move b away first":
-K* would list them only after many equal-cost detours of the original goal. With two or more
-facts blamed, their conjunction gets a question too ("move both boxes in front"). They go
-to the front of the queue; nothing is dropped from it.
+Targeted skeletons: when the search confirms an obstruction (search/blame.py: an initial
+fluent fact such as `(AtPose b p-b)` of the block standing where `a` must go, and the action
+the failed step was for), it gets its own question to K* (engine/targeted.py): the same
+problem in which that fact must be undone, before that action. Every plan of it is a plan
+of the original, and its cheapest ones are exactly "move b away first": K* would list them
+only after many equal-cost detours of the original goal. With two or more obstructions,
+their conjunction gets a question too ("move both boxes in front"). They go to the front of
+the queue; nothing is dropped from it.
 
 Budget: every K* call gets what is left of the source's deadline (a later tier shares the
 first one's). K* running out of it is no fault: it means "no more skeletons for now", the
@@ -20,18 +20,50 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from dataclasses import replace
-from treetamp.lang.ast import And, Atom, Not
+from dataclasses import dataclass
+from treetamp.engine.targeted import question, rename
 from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
+from treetamp.skeleton.instantiate import condition_on_fluents, instantiate
 from treetamp.skeleton.kstar import PlannerTimeout
 from treetamp.skeleton.types import Skeleton
 
 TARGETED_K = 10
 # Plans asked of K* at most per targeted question (its doubling loop stops there).
 TARGETED_MAX_ASK = 10
-# Failures an object must be named in before a targeted question is asked for it: one
-# unlucky sample (a block set down next to another) is not yet a blocker.
-TARGET_MIN_BLAME = 1
+
+
+def _cheapest(skeletons: list[Skeleton]) -> tuple[list[Skeleton], list[Skeleton]]:
+    """(those of the least cost, the others), each in order."""
+    if not skeletons:
+        return [], []
+    least = min(sk.cost for sk in skeletons)
+    return ([sk for sk in skeletons if sk.cost <= least + 1e-9],
+            [sk for sk in skeletons if sk.cost > least + 1e-9])
+
+
+def _refuted(inst, opt, refuted) -> bool:
+    """Whether an optimistic test instance matches a refuted pattern."""
+    for r in refuted:
+        if r.stream != inst.stream or len(r.inputs) != len(inst.inputs):
+            continue
+        for want, got in zip(r.inputs, inst.inputs):
+            if isinstance(want, tuple):
+                maker = opt.producer.get(got)
+                if maker is None or (maker.stream, maker.inputs) != want:
+                    break
+            elif want != got:
+                break
+        else:
+            return True
+    return False
+
+
+@dataclass(frozen=True)
+class _Undo:
+    """An obstruction named by objects alone: undo the fact at some point."""
+
+    fact: tuple
+    before: None = None
 
 
 class SkeletonSource:
@@ -46,20 +78,23 @@ class SkeletonSource:
         self.budget_ended = False         # a K* call ran out of the budget: no more rounds
         self.reports: list[SkeletonReport] = []
         self._seen: set[tuple[str, ...]] = set()
-        self._asked: set[tuple[str, ...]] = set()
+        self._asked: set[frozenset] = set()      # (fact, before) sets asked about
         self._actions: set[tuple[str, ...]] = set()
         self._buffer: list[Skeleton] = []
         self._next_k = k
         self._done = False
+        self._refuted: set = set()        # tests known false on a stream instance's outputs
 
-    def _ask(self, pddl, k: int, max_ask: int = 2000) -> SkeletonReport:
+    def _ask(self, pddl, k: int, max_ask: int = 2000, domain=None, streams=None) -> SkeletonReport:
         """K*'s skeletons for `pddl`; none, and `budget_ended`, when the budget ran out first
         (a cached answer is still served with no time left: it costs nothing)."""
+        if self.budget_ended:               # K* ran out of it once: no more questions
+            return SkeletonReport([])
+        domain, streams = domain or self.problem.domain, streams or self.problem.streams
         try:
-            rep = generate_skeletons(self.problem.domain, self.problem.streams, pddl, k=k,
-                                     max_levels=self.max_levels,
+            rep = generate_skeletons(domain, streams, pddl, k=k, max_levels=self.max_levels,
                                      timeout_s=self.deadline - time.monotonic(),
-                                     decided=self.decided, max_ask=max_ask)
+                                     decided=self._decided(domain, streams, pddl), max_ask=max_ask)
         except PlannerTimeout:
             self.budget_ended = self._done = True
             rep = SkeletonReport([], planner_calls=1)
@@ -106,28 +141,81 @@ class SkeletonSource:
         """Skeletons planned and not handed out yet."""
         return len(self._buffer)
 
+    def refute(self, refuted) -> list[Skeleton]:
+        """Tests refuted by the search (search/blame.Refutation: false on every output of a
+        stream instance) are not assumed any more: the rounds start again from k on the
+        problem without them, and this round's new skeletons are returned (they go first).
+        The old ones stay in the queue: a refutation reorders, it never loses a plan."""
+        new = set(refuted) - self._refuted
+        if not new or self.budget_ended:
+            return []
+        self._refuted |= new
+        self._next_k, self._done = self.k, False
+        before = len(self._buffer)
+        self.plan_round()
+        got = self._buffer[before:]
+        del self._buffer[before:]
+        # The cheapest go first; the others are the new space's too: ahead of the old ones.
+        front, rest = _cheapest(got)
+        self._buffer[:0] = rest
+        return front
+
+    def _decided(self, domain, streams, pddl) -> tuple:
+        """The decided stream instances: the eager tests, and the optimistic instances of
+        refuted tests (their placeholders named as the instantiation names them: it is
+        deterministic, and skipping a test, which makes no placeholder, renames none that
+        its makers made)."""
+        if not self._refuted:
+            return self.decided
+        tests = [r for r in self._refuted if not r.certain]
+        dom, st = condition_on_fluents(domain, streams)
+        keys: set = set()
+        for _ in range(3 if tests else 0):
+            opt = instantiate(dom, st, pddl, max_levels=self.max_levels,
+                              decided=set(self.decided) | keys, deadline=self.deadline)
+            found = {(i.stream, i.inputs) for i in opt.instances
+                     if not i.outputs and _refuted(i, opt, tests)}
+            if not found - keys:
+                break
+            keys |= found
+        keys |= {(r.stream, tuple(r.inputs)) for r in self._refuted
+                 if all(isinstance(x, str) for x in r.inputs)}       # generators that gave nothing
+        return tuple(self.decided) + tuple(sorted(keys))
+
     def targeted(self, blame: Counter) -> list[Skeleton]:
-        """Skeletons that undo the initial fluent facts the blamed objects make up: each one,
-        and, once two or more are blamed, all of them at once (two boxes in front of a
-        third: K* would list "move both" only after every "move one" detour)."""
+        """Skeletons that undo what is in the way, in time: one question per obstruction
+        (`blame.obstructions`, search/blame.py), and, once two or more stand, one for all of
+        them at once (two boxes in front of a third: K* would list "move both" only after
+        every "move one" detour). A plain Counter of objects (no obstructions) stands for
+        the initial fluent facts made only of blamed objects, each to be undone at some
+        point."""
         out: list[Skeleton] = []
-        blamed = [f for f in sorted(self.fluents)
-                  if len(f) >= 2 and all(blame[a] >= TARGET_MIN_BLAME for a in f[1:])]
-        for f in blamed:
-            if f in self._asked:
+        standing = getattr(blame, "obstructions", None)
+        if standing is None:
+            standing = [_Undo(f) for f in sorted(self.fluents)
+                        if len(f) >= 2 and all(blame[a] >= 1 for a in f[1:])]
+        obs = sorted(standing, key=lambda o: (o.fact, str(o.before)))
+        obs = [o for o in obs if tuple(o.fact) in self.fluents]
+        for o in obs:
+            key = frozenset({(o.fact, o.before)})
+            if key in self._asked:
                 continue
-            self._asked.add(f)
-            out += self._undo((f,))
-        every = tuple(blamed)
+            self._asked.add(key)
+            out += self._undo((o,))
+        every = frozenset((o.fact, o.before) for o in obs)
         if len(every) >= 2 and every not in self._asked:
             self._asked.add(every)
-            out = self._undo(every) + out
+            out = self._undo(obs) + out
         return out
 
-    def _undo(self, facts) -> list[Skeleton]:
-        goal = And((self.pddl.goal,) + tuple(Not(Atom(f[0], tuple(f[1:]))) for f in facts))
-        rep = self._ask(replace(self.pddl, goal=goal), TARGETED_K, TARGETED_MAX_ASK)
-        return self._new(rep.skeletons)
+    def _undo(self, obstructions) -> list[Skeleton]:
+        """The cheapest answers only: "move b away first". The dearer ones add detours (and
+        pick up a third block at the end, as PDDLStream's 2-D blocked showed); the plain
+        rounds list those in their turn."""
+        q = question(self.problem.domain, self.problem.streams, self.pddl, obstructions)
+        rep = self._ask(q.problem, TARGETED_K, TARGETED_MAX_ASK, domain=q.domain, streams=q.streams)
+        front, _ = _cheapest([rename(sk, q.renames) for sk in rep.skeletons])
+        return self._new(front)
 
     @property
     def planner_calls(self) -> int:
@@ -161,6 +249,7 @@ class Tiers:
         self.active = 0
         self._front: list[Skeleton] = []
         self._blame: Counter | None = None
+        self._refuted: set = set()
 
     def __iter__(self) -> "Tiers":
         return self
@@ -174,7 +263,10 @@ class Tiers:
             except StopIteration:
                 if self.active + 1 >= len(self.sources):
                     raise
-                if self.need_blame and self.active + 2 == len(self.sources) and not self._blame:
+                # A tier that had no skeleton at all can never fail and blame anything
+                # (a box under another cannot be picked without unstacking): go on at once.
+                if (self.need_blame and self.active + 2 == len(self.sources) and not self._blame
+                        and self.sources[self.active].seen > 0):
                     self.waiting = True
                     raise
                 self._advance()
@@ -189,6 +281,8 @@ class Tiers:
         src.deadline = min(src.deadline, self.sources[0].deadline)
         # A skeleton a smaller tier handed out is not new.
         src._seen, src._actions = self.sources[0]._seen, self.sources[0]._actions
+        if self._refuted and hasattr(src, "refute"):
+            self._front += src.refute(self._refuted)
         if self._blame and self.active == len(self.sources) - 1:
             self._front += self.sources[self.active].targeted(self._blame)
 
@@ -198,8 +292,13 @@ class Tiers:
     def plan_round(self) -> bool:
         return self.sources[self.active].plan_round()
 
+    def refute(self, refuted) -> list[Skeleton]:
+        self._refuted |= set(refuted)
+        src = self.sources[self.active]
+        return src.refute(refuted) if hasattr(src, "refute") else []
+
     def targeted(self, blame: Counter) -> list[Skeleton]:
-        self._blame = Counter(blame)
+        self._blame = blame                 # with its obstructions (search/blame.Blame)
         if self.waiting and self._blame:     # the blame the last tier waited for
             self._advance()
             sk = next(self, None)

@@ -141,8 +141,20 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
     def value(name: str):
         return b[name] if is_placeholder(name) else table.value(name)
 
+    # Removable actions (skeleton/removable.py): counted on every plan; left out where they
+    # go without re-planning a motion and there is no world whose motions assumed them.
+    keep, stats["removable"] = range(len(result.plan)), 0
+    try:
+        from treetamp.skeleton.removable import reduce
+
+        kept, stats["removable"] = reduce(problem.domain, problem.streams, pddl, result.skeleton)
+        if problem.world is None and len(kept) < len(result.plan):
+            keep = kept
+    except Exception:  # noqa: BLE001 - advice about a plan never fails the solve
+        pass
     plan, cost = [], 0.0
-    for step, _args in result.plan:
+    for i in keep:
+        step, _args = result.plan[i]
         plan.append(PlanAction(step.action, tuple(value(a) for a in step.args)))
         cost += runner.action_cost(step, b)
     # The true eager tests' facts too: preconditions may rest on them (a CFree of two real poses).

@@ -5,13 +5,13 @@ Also where branches are opened, so that every node is born in one place with one
 from __future__ import annotations
 
 import math
-from collections import Counter
 from dataclasses import replace
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
+from treetamp.search.blame import Blame, BlameBook
 from treetamp.search.config import SearchConfig
 from treetamp.search.failures import FailureLog
 from treetamp.search.interfaces import Failure, Outcome, Policy, StepRunner
@@ -73,9 +73,23 @@ class Expander:
         self._runner_rng = derive_rng(rng)
         self._root_state: Any = _NOT_STARTED
         self.nodes = 0
-        # Real objects that failed steps named and their branch never acts on (mcts._Skeletons).
-        self.blame: Counter[str] = Counter()
-        self.new_blame = False
+        # What stood in the way of failed steps (search/blame.py; mcts._Skeletons reads it).
+        self.book = BlameBook()
+        self._standing = getattr(runner, "standing", None)
+        self._movable = getattr(runner, "movable", None)
+        self._pure = getattr(runner, "pure", None)
+
+    @property
+    def blame(self) -> Blame:
+        return self.book.blame
+
+    @property
+    def new_blame(self) -> bool:
+        return self.book.new
+
+    @new_blame.setter
+    def new_blame(self, value: bool) -> None:
+        self.book.new = value
 
     def _node(self, kind: NodeKind, parent: Node | None, **fields: Any) -> Node:
         node = Node(id=self.nodes, kind=kind, parent=parent,
@@ -126,40 +140,45 @@ class Expander:
         bindings = dict(node.bindings)
         state, cost = node.state, node.motion_cost
         repeatable = True
+        guided = self.config.failure_guided
         for step in seg.steps:
             outcome = self._run(step, bindings, choice, state)
             cost += _clean_cost(outcome.motion_cost)
             repeatable = repeatable and outcome.deterministic
             failure = self._check(step, outcome, bindings)
+            if guided and self.book.watching:
+                self.book.ran(step, failure is None, lambda s=state: self._standing_at(s))
+            if guided and failure is None and self.book.testing:
+                self.book.passed(step, node)
             if failure is not None:
                 self._attempt_done(node, seg, repeatable)
                 if outcome.exhausted and seg.kind == "decision":
                     node.exhausted = True      # a generator that stopped: no later draw
-                self._blame(step, node, failure)
                 self.failures.add(failure)
                 r = reward(node.level, node.branch.depth_total, cost, False, self.config)
-                return self._node("terminal", node, branch=node.branch, level=node.level,
-                                  bindings=bindings, state=state, motion_cost=cost,
-                                  decision=choice, step=str(step), failure=failure,
-                                  reward=r, value=r, alive=False)
+                terminal = self._node("terminal", node, branch=node.branch, level=node.level,
+                                      bindings=bindings, state=state, motion_cost=cost,
+                                      decision=choice, step=str(step), failure=failure,
+                                      reward=r, value=r, alive=False)
+                if guided:
+                    self.book.failed(step, node, terminal, failure, self._standing_at(state),
+                                     self._movable, self._pure is not None and self._pure(step))
+                return terminal
             bindings.update(outcome.outputs)
             if outcome.state is not None:  # None: the step left the world as it was
                 state = outcome.state
         self._attempt_done(node, seg, repeatable)
         return self._advance(node, node.level + 1, bindings, state, cost, choice)
 
-    def _blame(self, step: Step, node: Node, failure: Failure | None = None) -> None:
-        acted = node.branch.skeleton.acted_on
-        # A runner may say which objects actions can change at all (those in fluent facts):
-        # a region or a table is never to blame, nothing would move it. Besides the step's
-        # inputs, the failure may name what was in its way (a box the hand hit).
-        movable = getattr(self.runner, "movable", None)
-        culprits = failure.culprits if failure is not None else ()
-        for name in dict.fromkeys(tuple(step_inputs(step)) + tuple(culprits)):
-            if not is_placeholder(name) and name not in acted and (movable is None or name in movable):
-                if name not in self.blame:
-                    self.new_blame = True
-                self.blame[name] += 1
+    def _standing_at(self, state: Any) -> frozenset | None:
+        """The initial fluent facts still true at `state`, if the runner can say (its
+        `standing(state)`); None otherwise."""
+        if self._standing is None:
+            return None
+        try:
+            return frozenset(self._standing(state))
+        except Exception:  # noqa: BLE001 - blame is advice: a runner that cannot say gives none
+            return None
 
     def _ask_choices(self, node: Node, seg: Segment) -> Node | None:
         """A list function's choices, asked once per node; a failed call ends the node."""

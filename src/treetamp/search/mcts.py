@@ -9,6 +9,7 @@ from typing import Any, Callable, Iterable, Iterator, Literal
 
 import numpy as np
 
+from treetamp.search.blame import Blame, refutations_in
 from treetamp.search.config import SearchConfig
 from treetamp.search.expand import Expander
 from treetamp.search.failures import FailureLog
@@ -50,6 +51,8 @@ class SearchResult:
     value: float                        # reward of the returned plan, else the root's value
     policy: str
     root: Node = field(repr=False)
+    # What failures blamed (search/blame.py): objects, confirmed obstructions, refuted tests.
+    blame: Blame = field(default_factory=Blame, repr=False)
 
 
 def _wants_new_branch(root: Node, visits: int, k: float) -> bool:
@@ -122,13 +125,57 @@ class _Skeletons:
         # A source may plan skeletons for the blame itself (engine.skeletons.SkeletonSource):
         # `targeted(blame)` returns new ones, which go first.
         self._targeted = getattr(skeletons, "targeted", None)
+        # ... and `refute(refutations)`: skeletons planned without the refuted tests.
+        self._refute = getattr(skeletons, "refute", None)
+        self._refuted: set = set()
+        self._noticed: set = set()            # obstructions the source was told about
+        self._origin: dict[int, frozenset] = {}   # targeted skeleton -> the obstructions it undoes
+        self._forgotten = 0
+        self._later: list[Skeleton] = []      # demoted: handed out once the source is dry
 
-    def notice(self, blame: Counter) -> None:
+    def notice(self, blame: Counter) -> bool:
+        """New blame: the source's skeletons for it go first. True when some came."""
+        added = False
+        refuted = set(getattr(blame, "refuted", ()))
+        if refuted - self._refuted:
+            self._refuted |= refuted
+            # Skeletons that count on a refuted test wait behind the rest (never dropped).
+            stale = {id(sk) for sk in self._pending if refutations_in(sk) & refuted}
+            self._later += [sk for sk in self._pending if id(sk) in stale]
+            self._pending = [sk for sk in self._pending if id(sk) not in stale]
+            if self._refute is not None:
+                extra = [sk for sk in self._refute(refuted) if not refutations_in(sk) & refuted]
+                if extra:
+                    self._pending[:0] = extra
+                    self.more = added = True
         if self._targeted is not None:
-            extra = list(self._targeted(blame))
+            obstructions = set(getattr(blame, "obstructions", ()))
+            new = frozenset(obstructions - self._noticed)
+            self._noticed |= obstructions
+            extra = list(self._targeted(blame)) if (obstructions or len(blame)) else []
             if extra:
+                for sk in extra:
+                    self._origin[id(sk)] = new
                 self._pending[:0] = extra
-                self.more = True
+                self.more = added = True
+        return added
+
+    def later(self, skeleton: Skeleton) -> None:
+        """Hand `skeleton` out again once the source is dry."""
+        self._later.append(skeleton)
+        self.more = True
+
+    def _demote(self, blame: Counter | None) -> None:
+        """Targeted skeletons whose obstructions were all forgotten (undoing them did not
+        help) lose their place at the front: they wait behind the rest, not dropped."""
+        forgotten = getattr(blame, "forgotten", None)
+        if not forgotten or len(forgotten) == self._forgotten:
+            return
+        self._forgotten = len(forgotten)
+        stale = {id(sk) for sk in self._pending if self._origin.get(id(sk)) and self._origin[id(sk)] <= forgotten}
+        if stale:
+            self._later += [sk for sk in self._pending if id(sk) in stale]
+            self._pending = [sk for sk in self._pending if id(sk) not in stale]
 
     def _fill(self, upto: int, plan_more: bool = True) -> None:
         """Pull skeletons until `upto` are pending. A look-ahead (plan_more=False) takes only
@@ -140,14 +187,20 @@ class _Skeletons:
             sk = next(self._it, None)
             if sk is None:
                 break
+            if self._refuted and refutations_in(sk) & self._refuted:
+                self._later.append(sk)       # it counts on a refuted test: after the rest
+                continue
             self._pending.append(sk)
 
     def next(self, blame: Counter | None = None, lookahead: int = 0) -> Skeleton | None:
         if not self.more:
             return None
+        self._demote(blame)
         self._fill(1)
         if blame:
             self._fill(lookahead, plan_more=False)
+        if not self._pending and self._later:
+            self._pending, self._later = self._later, []
         if not self._pending:
             self.more = False
             return None
@@ -173,6 +226,23 @@ def _score(skeleton: Skeleton, blame: Counter) -> tuple[int, int]:
     return (total, -first) if total else (0, 0)
 
 
+def _close_refuted(root: Node, refuted: set, source: _Skeletons) -> None:
+    """Branches whose skeleton counts on a refuted step are closed, subtree and all. One that
+    counts on a generator on real inputs that gave nothing can never be bound; one that
+    counts on a refuted test (only very likely false) comes back as a new branch once every
+    other skeleton is open (`source.later`), so nothing is lost."""
+    for branch in root.children:
+        if not branch.alive:
+            continue
+        hit = refutations_in(branch.branch.skeleton) & refuted
+        if hit:
+            for node in branch.walk():
+                node.alive = False
+                node.exhausted = True
+            if not any(r.certain for r in hit):
+                source.later(branch.branch.skeleton)
+
+
 def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
            rng: np.random.Generator, config: SearchConfig = SearchConfig(),
            time_limit: float = 60.0, clock: Callable[[], float] = time.monotonic) -> SearchResult:
@@ -192,6 +262,7 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
     stop: StopReason = "time"
     limit = math.inf if time_limit is None else time_limit
     rounds = 0                      # times the continuous cap was doubled (cap_doublings)
+    closed_for = 0                  # refutations the open branches were checked against
 
     while True:
         if config.max_iterations is not None and iterations >= config.max_iterations:
@@ -201,11 +272,14 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
             stop = "time"
             break
         branch: Node | None = None
-        guided = config.failure_guided and bool(ex.blame)
-        if guided and ex.new_blame:
-            source.notice(ex.blame)
+        guided = config.failure_guided and (bool(ex.blame) or bool(ex.blame.refuted))
+        fresh = guided and ex.new_blame and source.notice(ex.blame)
+        if guided and len(ex.blame.refuted) != closed_for:
+            closed_for = len(ex.blame.refuted)
+            _close_refuted(root, ex.blame.refuted, source)
         if source.more and (_wants_new_branch(root, root.visits + 1, config.skeleton_widening)
-                            or (guided and ex.new_blame and source.has_blamed(ex.blame, LOOKAHEAD))):
+                            or (guided and ex.new_blame
+                                and (fresh or source.has_blamed(ex.blame, LOOKAHEAD)))):
             ex.new_blame = False
             skeleton = source.next(ex.blame if guided else None, LOOKAHEAD)
             if skeleton is not None:
@@ -255,4 +329,5 @@ def search(skeletons: Iterable[Skeleton], runner: StepRunner, policy: Policy,
         value=best.value if best is not None else root.value,
         policy=getattr(policy, "name", type(policy).__name__),
         root=root,
+        blame=ex.blame,
     )

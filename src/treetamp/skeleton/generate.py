@@ -9,7 +9,7 @@ from typing import Collection
 from treetamp.lang.ast import (And, Atom, Axiom, Domain, Exists, Forall, Formula, Imply, Not, Or,
                                Problem, StreamFile, When, subeffects, subformulas)
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
-from treetamp.skeleton.instantiate import condition_on_fluents, instantiate, optimistic_problem
+from treetamp.skeleton.instantiate import SMALL, condition_on_fluents, instantiate, optimistic_problem
 from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, PlannerError, PlannerTimeout, top_k
 from treetamp.skeleton.plans import Rejected, SkeletonBuilder
 from treetamp.skeleton.types import Skeleton
@@ -42,6 +42,7 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     domain, streams = condition_on_fluents(domain, streams)
     opt = instantiate(domain, streams, problem, max_levels=max_levels, decided=decided,
                       deadline=time.monotonic() + timeout_s)
+    _in_time(opt, timeout_s, start)
     constants = {t.name: v for t, v in problem.numeric_init if not t.args}
     # Axioms nothing needs are dropped for the planner and the replay alike: deriving an
     # unused (On ?o ?s) in every replayed state was a third of a pick problem's skeleton time.
@@ -74,6 +75,14 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     return report
 
 
+def _in_time(opt, timeout_s: float, start: float) -> None:
+    """PlannerTimeout when the budget is spent and the optimistic problem is large: writing
+    it out (1 s for unfactored's 20,000 instances) and replaying plans would overrun it. A
+    small one goes on (milliseconds), so a cached answer is still served."""
+    if len(opt.instances) >= SMALL and time.perf_counter() - start >= timeout_s:
+        raise PlannerTimeout("no time left for the top-k planner")
+
+
 def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder: SkeletonBuilder,
                constants: dict, k: int, max_ask: int, timeout_s: float, start: float) -> None:
     """Ask K* for plans of the guarded problem, doubling, until k skeletons survive the
@@ -84,6 +93,7 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
     # scenes of a family that pose the same problem share plancache entries.
     dom_text = domain_to_pddl(gdomain, names, constants)
     prob_text = problem_to_pddl(replace(gproblem, name=PROBLEM_NAME), gdomain, names)
+    _in_time(builder.opt, timeout_s, start)
     ask = max(k, 1)
     heuristic = "blind()" if needs_blind(gdomain) else DEFAULT_HEURISTIC
     replay_cache = builder.replay_cache
@@ -92,8 +102,9 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
     seen0, rejected0, plans0 = set(builder.seen), Counter(report.rejected), report.plans_seen
     while True:
         try:
-            result = _top_k_bounded(dom_text, prob_text, ask, heuristic,
-                                    timeout_s - (time.perf_counter() - start))
+            # The budget bounds the translation too (kstar: PlannerTimeout past it).
+            result = top_k(dom_text, prob_text, ask, heuristic=heuristic,
+                           timeout_s=timeout_s - (time.perf_counter() - start))
         except PlannerTimeout:
             raise
         except PlannerError as exc:
@@ -111,7 +122,10 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
         found: list[Skeleton] = []
         rejected: Counter = Counter()
         last_new = -1
+        large = len(builder.opt.instances) >= SMALL
         for i, plan in enumerate(result.plans):
+            if large and time.perf_counter() - start >= timeout_s:
+                break            # the replays of a large problem would overrun the budget
             actions = [tuple(names.reverse(x) for x in a) for a in plan.actions]
             out = builder.build(actions, plan.cost, len(found))
             if isinstance(out, Rejected):
@@ -132,25 +146,6 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
         if len(found) >= k or report.exhausted or ask >= max_ask:
             return
         ask = min(ask * 2, max_ask)
-
-
-def _top_k_bounded(dom_text: str, prob_text: str, k: int, heuristic: str, left: float):
-    """K*'s answer within `left` seconds, its translation included: Fast Downward's translator
-    runs in this process and grounds without a limit (PDDLStream's `wild` had it join 255
-    carrots cubed for minutes). The call runs under a budget whose alarm interrupts it in the
-    main thread (engine/budget.py; other threads: the downward search is still bounded, the
-    translation not). Out of time: PlannerTimeout, "no more skeletons for now"."""
-    if not left > 0:
-        return top_k(dom_text, prob_text, k, heuristic=heuristic, timeout_s=left)   # cache or timeout
-    from treetamp.engine.budget import Budget, StreamTimeout
-    from treetamp.skeleton import fdtranslate
-
-    try:
-        with Budget(left) as budget:
-            return budget.call(top_k, dom_text, prob_text, k, heuristic=heuristic, timeout_s=left)
-    except StreamTimeout:
-        fdtranslate.reset()        # its module globals may be half-way through a task
-        raise PlannerTimeout(f"top-k planner ran past {left:.1f} s (translation included)") from None
 
 
 def goal_tests(domain: Domain, streams: StreamFile, goal: Formula) -> set[str]:

@@ -12,6 +12,9 @@ from treetamp.lang.reader import NotSupported
 from treetamp.lang.semantics import Fact, FactIndex, fact, match
 
 
+SMALL = 2000        # instances an instantiation makes whatever its deadline
+
+
 @dataclass(frozen=True)
 class Instance:
     """One optimistic stream instance: `stream` on real-or-placeholder `inputs`."""
@@ -51,8 +54,10 @@ def instantiate(domain: Domain, streams: StreamFile, problem: Problem, max_level
                 deadline: float | None = None) -> Optimistic:
     """Apply every stream and rule to the facts in layers until nothing new or the bounds.
 
-    `deadline` (time.monotonic()) is a bound too: the layers made by then are kept (the
-    planner then sees a smaller problem, and the budget ends the solve if nothing is left).
+    `deadline` (time.monotonic()) bounds large instantiations: past it, once SMALL instances
+    exist, the layers made so far are kept (the planner sees a smaller problem; the budget
+    ends the solve if nothing is left). Small ones always complete, in milliseconds: the
+    same text as before, so a cached planner answer is still served with no time left.
 
     A stream instance is identified by (stream, inputs): it contributes one placeholder per
     output however many layers see it, which keeps the optimistic problem finite. Instances
@@ -65,8 +70,12 @@ def instantiate(domain: Domain, streams: StreamFile, problem: Problem, max_level
     counters: dict[str, int] = {}
     items = [(s.name, s.inputs, s.domain, s.outputs, s.certified, False) for s in streams.streams]
     items += [(f"rule{i}", r.inputs, r.domain, (), r.certified, True) for i, r in enumerate(streams.rules)]
+
+    def late(n: int) -> bool:
+        return deadline is not None and n >= SMALL and time.monotonic() >= deadline
+
     for level in range(1, max_levels + 1):
-        if deadline is not None and time.monotonic() >= deadline:
+        if late(len(opt.instances)):
             break
         snapshot = FactIndex(facts.all())
         new: list[Instance] = []
@@ -79,7 +88,7 @@ def instantiate(domain: Domain, streams: StreamFile, problem: Problem, max_level
                 key = (name, args)
                 if key in seen:
                     continue
-                if deadline is not None and len(new) % 512 == 511 and time.monotonic() >= deadline:
+                if len(new) % 512 == 511 and late(len(opt.instances) + len(new)):
                     break
                 seen.add(key)
                 out_subst = dict(zip(inputs, args))

@@ -268,6 +268,7 @@ class PickStreams:
         ik = w.ik
         solved = 0
         hits: dict[str, int] = {}
+        alone: dict[str, int] = {}          # boxes that alone stood in a solution's way
         before = ik.solves
         try:
             for seed in ik.seeds(rng, first=(R.READY, w.arm), restarts=IK_RESTARTS):
@@ -283,6 +284,10 @@ class PickStreams:
                     hit = "pose check (pybullet FK disagrees)"
                 if hit:
                     hits[hit] = hits.get(hit, 0) + 1
+                    body = hit.split(" (")[0]
+                    if w.kinds.get(body) == "box" and self.cc.check(
+                            base, res.q, ignore=(obj, body), fingers=fingers) is None:
+                        alone[body] = alone.get(body, 0) + 1
                     continue
                 pre_res = ik.solve_once(t_pre, res.q)
                 if pre_res is None:
@@ -305,7 +310,14 @@ class PickStreams:
             return Failed("ik-unreachable",
                           f"no joint solution for {grasp} from {q} ({IK_RESTARTS + 2} starts)")
         worst = max(hits, key=hits.get)
-        return Failed("collision", f"{solved} solution(s), all in collision; most often with {worst}")
+        # A box that alone was in the way of a solution is named (the engine blames it when
+        # most bases fail on it); never next to a target no base on the floor reaches.
+        named = ()
+        if alone and (self.placing(obj) or self.floor_reachable(obj, grasp)):
+            box = max(alone, key=alone.get)
+            named = (box, initial_pose_name(box))
+        return Failed("collision", f"{solved} solution(s), all in collision; most often with {worst}",
+                      culprits=named)
 
     # ------------------------------------------------------------ arm motion
     @stream_method("plan-arm-motion")

@@ -86,4 +86,16 @@ def pick_actions(world) -> dict[str, Any]:
         world.apply_arm(arm)
         world.detach(obj)
 
-    return {"move-free-base": move, "pick": pick, "place": place}
+    def unstack(obj, pose, below, grasp, q, arm, traj):
+        return pick(obj, pose, grasp, q, arm, traj)
+
+    def stack(obj, pose, below, grasp, q, arm, traj):
+        return place(obj, pose, grasp, q, arm, traj)
+
+    return {"move-free-base": move, "pick": pick, "place": place, "unstack": unstack, "stack": stack}
+
+
+def stack_stream_map(streams) -> dict[str, Any]:
+    """The stack extension's stream (data/stack_stream.pddl): a box onto another's top."""
+    return {"sample-stack-pose": Sampler(lambda o, below, seed: streams.stack_placement(o, below, seed),
+                                         dim=1)}

@@ -18,6 +18,8 @@ the node (boxes moved earlier on the branch included) and checks the held box wi
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pybullet as p
 
@@ -26,7 +28,7 @@ from treetamp.engine.kinds import Failed
 from treetamp.streams.pick import LIFT, PickStreams, stream_method
 from treetamp.world import robot as R
 from treetamp.world.collision import PROBE_PARK
-from treetamp.world.goals import surface_rect
+from treetamp.world.goals import initial_pose_name, surface_rect
 from treetamp.world.placing import placement_from_seed
 from treetamp.world.sim import base_matrix
 from treetamp.world.motion import ARM_RES, edge_free, plain_diff, rrt_connect, shortcut, via_path
@@ -34,6 +36,8 @@ from treetamp.world.types import ArmConf, ArmTraj, BaseConf, BaseTraj, Placement
 
 PLACE_GAP = 0.01          # m a box set down in a region keeps from every other body
 PULL, RAISE = 0.15, 0.10  # m: after a lift or a back-out, the hand comes in and up so much
+STACK_GAP = 0.005         # m a box set on a stack keeps from every body but the one below
+STACK_SLACK = 0.003       # m a stacked footprint may stick out of the top below (rounding)
 ASIDE_GAP = 0.05          # m on a table top: room for the hand beside it, now and later
 # Postures to drive with a box in the hand, tried in order: the hand raised over the base
 # so that the box hangs above every table (its bottom at 0.85-0.9 m) within 0.13-0.16 m of
@@ -69,8 +73,40 @@ class PlaceStreams(PickStreams):
         gap = ASIDE_GAP if surface == table else PLACE_GAP
         hit = self._placement_hit(obj, pose, table, gap)
         if hit:
+            # A box in the way is named (with its initial pose's object): the engine blames
+            # it only if it still stands there and most placements fail on it (search/blame.py).
+            named = (hit, initial_pose_name(hit)) if w.kinds.get(hit) == "box" else ()
             return Failed("occupied", f"{obj} on {surface} at ({x:.3f}, {y:.3f}) "
-                          f"comes within {gap * 100:.0f} cm of {hit}")
+                          f"comes within {gap * 100:.0f} cm of {hit}", culprits=named)
+        return pose
+
+    # ------------------------------------------------------------ sample-stack-pose
+    @stream_method("sample-stack-pose")
+    def stack_placement(self, obj: str, below: str, seed) -> Placement | Failed:
+        """`obj` centred on the top face of box `below` where it stands now, turned by a
+        quarter turn the seed picks; refused when its footprint would stick out of the top
+        (a box only goes onto one at least as wide) or it comes within 5 mm of another body."""
+        w = self.world
+        sx, sy, sz = self._obj_size(obj)
+        try:
+            bx, by, bz = self._obj_size(below)
+        except KeyError:
+            return Failed("unknown-surface", f"{below!r} is not a box")
+        if w.held is not None and w.held[0] == below:
+            return Failed("in-hand", f"{below} is in the hand")
+        m = w.object_matrix(below)
+        yaw_below = math.atan2(m[1, 0], m[0, 0])
+        turn = int(np.clip(np.asarray(seed, dtype=float).reshape(-1)[0], 0.0, 0.999) * 4)
+        wide, deep = (sx, sy) if turn % 2 == 0 else (sy, sx)
+        if wide > bx + 2 * STACK_SLACK or deep > by + 2 * STACK_SLACK:
+            return Failed("no-room", f"{obj} ({sx * 100:.1f} x {sy * 100:.1f} cm) does not fit on "
+                          f"{below}'s top ({bx * 100:.1f} x {by * 100:.1f} cm) at this turn")
+        yaw = math.remainder(yaw_below + turn * math.pi / 2, 2 * math.pi)
+        pose = Placement(obj, below, round(float(m[0, 3]), 5), round(float(m[1, 3]), 5),
+                         round(float(m[2, 3] + bz / 2 + sz / 2), 5), round(yaw, 5))
+        hit = self._placement_hit(obj, pose, below, STACK_GAP)
+        if hit:
+            return Failed("occupied", f"{obj} on {below} comes within {STACK_GAP * 1000:.0f} mm of {hit}")
         return pose
 
     def _placement_hit(self, obj: str, pose: Placement, table: str, gap: float) -> str | None:

@@ -21,7 +21,7 @@ from treetamp.tasks.task import Task, register
 from treetamp.world.goals import initial_pose_name, on_problem, parse_goal
 
 DATA = Path(__file__).resolve().parent.parent / "data"
-BASE_ACTIONS = ("move-free-base", "pick", "place")
+BASE_ACTIONS = ("move-free-base", "pick", "place", "unstack", "stack")
 
 register(Task(name="pick", description="drive, pick and place boxes: goals (Holding B), "
                                        "(On B SURFACE), (AtPose B p-B)"))
@@ -64,11 +64,35 @@ _CLEAR_GUARDS = tuple(ForallEffect((Param("?guard-o"), Param("?guard-p")),
                       for g in ("released", "taken"))
 
 
-@functools.lru_cache(maxsize=32)
-def task_files(task: Task) -> tuple[Domain, StreamFile]:
-    """The robot's domain and streams with the task's merged in; InputError (file:line:col)
-    for bad PDDL or an action the task does not say how to replay."""
+def has_stacks(spec) -> bool:
+    """A box on a box, or a goal (On A B) with B a box: the stack extension is needed."""
+    boxes = {b.name for b in spec.boxes}
+    return any(b.on in boxes for b in spec.boxes) or any(
+        f[0] == "on" and f[2] in boxes for f in parse_goal(spec.goal))
+
+
+@functools.lru_cache(maxsize=1)
+def stack_files() -> tuple[Domain, StreamFile]:
+    """The robot's files with the stack extension (data/stack_*.pddl) merged in."""
     domain, streams = base_files()
+    domain = parse_domain((DATA / "stack_domain.pddl").read_text(), str(DATA / "stack_domain.pddl"),
+                          base=domain)
+    extra = load_streams(DATA / "stack_stream.pddl", domain)
+    return domain, _joined(streams, extra, extra.file)
+
+
+def _joined(streams: StreamFile, extra: StreamFile, file: str) -> StreamFile:
+    return StreamFile(streams.name, streams.streams + extra.streams,
+                      streams.functions + extra.functions, streams.predicates + extra.predicates,
+                      streams.rules + extra.rules, file, streams.warnings + extra.warnings)
+
+
+@functools.lru_cache(maxsize=32)
+def task_files(task: Task, stacks: bool = False) -> tuple[Domain, StreamFile]:
+    """The robot's domain and streams (with the stack extension when `stacks`) with the
+    task's merged in; InputError (file:line:col) for bad PDDL or an action the task does
+    not say how to replay."""
+    domain, streams = stack_files() if stacks else base_files()
     if task.domain is not None:
         text, file = _text(task.domain, "domain", task)
         domain = parse_domain(text, file, base=domain)
@@ -83,10 +107,7 @@ def task_files(task: Task) -> tuple[Domain, StreamFile]:
                              "moves nothing)", file)
     if task.streams is not None:
         text, file = _text(task.streams, "stream", task)
-        extra = parse_streams(text, file, domain)
-        streams = StreamFile(streams.name, streams.streams + extra.streams,
-                             streams.functions + extra.functions, streams.predicates + extra.predicates,
-                             streams.rules + extra.rules, file, streams.warnings + extra.warnings)
+        streams = _joined(streams, parse_streams(text, file, domain), file)
     return domain, streams
 
 
@@ -94,15 +115,27 @@ def placements(spec, aside: bool) -> dict[str, tuple[str, ...]]:
     """Where each box may be set down: the surfaces the goal puts it on and, with `aside`,
     the table it stands on (moving it out of the way of another)."""
     out: dict[str, list[str]] = {}
+    boxes = {b.name for b in spec.boxes}
     for f in parse_goal(spec.goal):
-        if f[0] == "on":
+        if f[0] == "on" and f[2] not in boxes:        # onto a box: (Stackable A B) instead
             out.setdefault(f[1], []).append(f[2])
     if aside:
         tables = {t.name for t in spec.tables}
         for b in spec.boxes:
-            if b.on in tables and b.on not in out.get(b.name, ()):
-                out.setdefault(b.name, []).append(b.on)
+            table = _table_below(spec, b)
+            if table in tables and table not in out.get(b.name, ()):
+                out.setdefault(b.name, []).append(table)
     return {b: tuple(v) for b, v in out.items()}
+
+
+def _table_below(spec, box) -> str:
+    """The table (or obstacle, floor) a box stands on, through the boxes of its stack."""
+    names = {b.name: b for b in spec.boxes}
+    seen = set()
+    while box.on in names and box.name not in seen:
+        seen.add(box.name)
+        box = names[box.on]
+    return box.on
 
 
 def problem_text(spec, domain_name: str = "pick", placeable: dict[str, tuple[str, ...]] | None = None,
@@ -127,9 +160,34 @@ def problem_text(spec, domain_name: str = "pick", placeable: dict[str, tuple[str
         facts += [f"(Placeable {b.name} {s})" for s in placeable.get(b.name, ())]
         if b.name in back:
             facts.append(f"(PlacePose {b.name} {p})")
+    goal = spec.goal
+    if has_stacks(spec):
+        facts += _stack_facts(spec)
+        goal = _stack_goal(spec)
     facts += list(extra)
     return (f"(define (problem {spec.name})\n  (:domain {domain_name})\n  (:objects {' '.join(objects)})\n"
-            f"  (:init {' '.join(facts)})\n  (:goal {spec.goal})\n  (:metric minimize (total-cost)))\n")
+            f"  (:init {' '.join(facts)})\n  (:goal {goal})\n  (:metric minimize (total-cost)))\n")
+
+
+def _stack_goal(spec) -> str:
+    """The goal with (On A B), B a box, as (OnBox A B): the same states, no axiom."""
+    boxes = {b.name for b in spec.boxes}
+    facts = [("onbox",) + f[1:] if f[0] == "on" and f[2] in boxes else f for f in parse_goal(spec.goal)]
+    return "(and " + " ".join("(" + " ".join(f) + ")" for f in facts) + ")"
+
+
+def _stack_facts(spec) -> list[str]:
+    """Which boxes are clear, which stand on a box (and at which pose), and which box a goal
+    wants onto which."""
+    boxes = {b.name for b in spec.boxes}
+    under = {b.on for b in spec.boxes}
+    facts = [f"(Clear {b.name})" for b in spec.boxes if b.name not in under]
+    for b in spec.boxes:
+        if b.on in boxes:
+            facts += [f"(Stacked {b.name})", f"(OnBox {b.name} {b.on})",
+                      f"(StackPose {b.name} {initial_pose_name(b.name)} {b.on})"]
+    facts += [f"(Stackable {f[1]} {f[2]})" for f in parse_goal(spec.goal) if f[0] == "on" and f[2] in boxes]
+    return facts
 
 
 def base_conf(base):
@@ -143,6 +201,10 @@ def stream_map(robot: Robot, task: Task) -> dict[str, Any]:
     from treetamp.streams.pick_map import pick_stream_map
 
     out = pick_stream_map(robot.streams)
+    if has_stacks(robot.spec):
+        from treetamp.streams.pick_map import stack_stream_map
+
+        out.update(stack_stream_map(robot.streams))
     if task.stream_map is not None:
         out.update(task.stream_map(robot))
     return out
@@ -166,9 +228,11 @@ def replay_base(name: str, args, arm) -> tuple[list, Any]:
         traj = args[2]
         segs = ([traj.stow] if getattr(traj, "stow", None) is not None else []) + [traj]
         return segs, (traj.stow.path[-1] if getattr(traj, "stow", None) is not None else arm)
+    if name in ("stack", "unstack"):          # (?o ?p ?s ...): the box below, then as place/pick
+        args = args[:2] + args[3:]
     obj, grasp, conf, traj = args[0], args[2], args[4], args[5]
     segs = [] if _already_at(traj, arm) else [traj]
-    segs.append(("attach", obj, grasp) if name == "pick" else ("detach", obj))
+    segs.append(("attach", obj, grasp) if name in ("pick", "unstack") else ("detach", obj))
     return segs, tuple(getattr(conf, "joints", conf))
 
 

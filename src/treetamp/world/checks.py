@@ -59,12 +59,21 @@ def _support_problems(spec: SceneSpec) -> list[Problem]:
     known = ["floor"] + sorted(tables) + sorted(obstacles)
     for key, seq in (("obstacles", spec.obstacles), ("boxes", spec.boxes)):
         for i, o in enumerate(seq):
-            if o.on in boxes:
-                problems.append(((key, i, "on"), f"{o.name} is on box {o.on!r}: boxes move, supports "
-                                 "must be the floor, a table or an obstacle"))
-            elif o.on != "floor" and o.on not in tables and o.on not in obstacles:
+            if o.on in boxes and key == "obstacles":
+                problems.append(((key, i, "on"), f"{o.name} is on box {o.on!r}: boxes move, an "
+                                 "obstacle stands on the floor, a table or another obstacle"))
+            elif o.on != "floor" and o.on not in tables and o.on not in obstacles and o.on not in boxes:
                 problems.append(((key, i, "on"), f"unknown support {o.on!r} for {o.name} "
-                                 f"(known: {', '.join(known)})"))
+                                 f"(known: {', '.join(known + sorted(boxes))})"))
+            elif key == "boxes" and o.on in boxes:
+                chain, cur = {o.name}, o.on      # a stack must not stand on itself
+                below = {b.name: b for b in spec.boxes}
+                while cur in below:
+                    if cur in chain:
+                        problems.append(((key, i, "on"), f"box {o.name} stands on itself through {cur}"))
+                        break
+                    chain.add(cur)
+                    cur = below[cur].on
             elif key == "obstacles":
                 chain, cur = {o.name}, o.on      # obstacles on obstacles must not form a loop
                 while cur in obstacles:
@@ -98,8 +107,9 @@ def scene_problems(spec: SceneSpec, explicit_z: dict[tuple, float]) -> list[Prob
                 continue
             me = sol[o.name][1]
             sup = sol[o.on][1]
-            if key == "obstacles" and o.on in sol and o.on not in {t.name for t in spec.tables}:
-                # A slab on a post may overhang (a shelf); its centre must be over the post.
+            if o.on in sol and o.on not in {t.name for t in spec.tables}:
+                # A slab on a post may overhang (a shelf), a box on a box too; the centre
+                # must be over what it stands on.
                 if not sup.contains_xy(me.x, me.y, TOL):
                     problems.append(((key, i, "pose"), f"{o.name} is off its support {o.on} "
                                      "(its centre is not above it)"))

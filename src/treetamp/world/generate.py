@@ -17,6 +17,8 @@ Layout, per family:
 - place, rearrange, packing: see generate_rearrange.py (goals with `(On BOX REGION)`).
 - sorting, clutter, distractors, nonmonotonic: the field's standard problem types, see
   generate_standard.py (each physics-checked with the robot's hand probe).
+- occupied: the goal region holds another box, which must move out first (PDDLStream's 2-D
+  `blocked` on the robot), see generate_occupied.py.
 """
 from __future__ import annotations
 
@@ -30,7 +32,7 @@ from treetamp.world.checks import scene_problems
 from treetamp.world.scenario import Box, Obstacle, Region, SceneSpec, Table, scene_to_yaml
 
 FAMILIES = ("open", "blocked", "unreachable", "cluttered", "place", "rearrange", "packing", "kitchen",
-            "sorting", "clutter", "distractors", "nonmonotonic")
+            "sorting", "clutter", "distractors", "nonmonotonic", "occupied", "stacking")
 REARRANGE_FAMILIES = ("place", "rearrange", "packing")
 STANDARD_FAMILIES = ("sorting", "clutter", "distractors", "nonmonotonic")     # generate_standard.py
 MAX_TRIES = 200
@@ -194,6 +196,10 @@ def _shelf(b: Builder, t: Table, x: float, y: float, ang: float, size) -> None:
 
 
 def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
+    if family == "stacking":
+        from treetamp.world.generate_stacking import stacking_scene
+
+        return stacking_scene(Builder(rng), name, 4)
     if family == "kitchen":
         from treetamp.world.generate_kitchen import kitchen_scene
 
@@ -206,6 +212,10 @@ def _one(family: str, name: str, rng: np.random.Generator) -> SceneSpec | None:
         from treetamp.world.generate_standard import one_standard
 
         return one_standard(family, name, rng)
+    if family == "occupied":
+        from treetamp.world.generate_occupied import one_occupied
+
+        return one_occupied(name, rng)
     b = Builder(rng)
     if family == "unreachable":
         s = (b.u(2.4, 3.0, 2), b.u(2.4, 3.0, 2))

@@ -2,30 +2,35 @@
 sorting, clutter, distractors, nonmonotonic (issue 22; kitchen is generate_kitchen.py).
 
 Generated like the families of generate.py (and dispatched from there): one numpy
-default_rng(seed) draws everything in a fixed order, every value is rounded with `rounded`, and
-a scene is rejection-sampled until it passes the file checks (scene_problems) AND the
-physics check `physics_problems`, which asks the robot's own deterministic hand probe
-(PickStreams.grasp) and whole-chain probe (direction_feasible: a base, then IK) what the
-type is about. Boxes are named box0..; what each one is follows from its number (below).
+default_rng(seed) draws everything in a fixed order, every value is `rounded`, and a scene
+is rejection-sampled until it passes the file checks (scene_problems) AND the physics check
+`physics_problems`, which asks the robot's own deterministic probes what the type is about:
+the hand probe (PickStreams.grasp: a free-floating open hand at the grasp and pre-grasp;
+what it hits closes that side for every base) and `feasible` (a free hand, a base in the
+reach ring that hits nothing, and IK from it). Boxes are named box0..; what each one is
+follows from its number (below, and `blockers_of`).
 
 Layouts (table1 at the origin holds the boxes; the goal regions stand on other tables,
-1.0-2.0 m of floor away beside a side of table1, centred 0.12-0.25 m from an edge):
-- sorting N (2-20 boxes): the boxes stand on table1 within 0.3 m of an edge, axis-aligned
-  with it, 8 cm apart (footprint to footprint). The region `red` lies on table2, `blue` on
-  table3 (another side of table1); each is a strip along a long edge of its table, 1.3-1.6
-  times as long as a 2-row grid of its boxes needs. Goal: box2i On red, box2i+1 On blue.
+1.0-2.0 m of floor away beside a side of table1):
+- sorting N (2-20 boxes): the boxes stand on table1 within 0.23 m of an edge (deeper ones
+  often have no IK solution), axis-aligned with it, 8 cm apart (footprint to footprint).
+  The region `red` lies on table2, `blue` on table3 (another side of table1); each is a
+  strip along a long edge of its table, 1.3-1.6 times as long as a 2-row grid of its boxes
+  needs. Goal: box2i On red, box2i+1 On blue.
   Check: every box graspable as the scene stands; each region holds its boxes (a grid witness).
-- clutter N (3-18 objects, a multiple of 3): N/3 targets box3i near edges of table1, each with
-  two blockers box3i+1 (inward, 0.8-1.6 cm from its inward face) and box3i+2 (beside it on
-  one side along the edge), as tall as the target or up to 4 cm taller, each as long as the
-  face it closes. The blockers' bodies sit where the hand's fingers or body go for every
-  direction (the inward one closes -x... in the target's edge frame: the inward grasp, both
-  side grasps' fingers and one top grasp; the lateral one the rest), so nothing can grasp the
-  target until one moves; without the lateral one the outward face is free. Units keep 15 cm
-  apart. Goal: every target On `tray1` on table2.
+- clutter N (3-18 objects, a multiple of 3): N/3 targets box3i near edges of table1 (their
+  outward face 3-10 cm from it), each with two blockers 0.8-1.6 cm away: box3i+1 at its
+  inward face, box3i+2 at one lateral face, each as long as the face it closes (7 cm at
+  most), as tall as the target or up to 4 cm taller. Between them they take the place of
+  the hand's body or fingers in every grasp (a blocker at a face closes the grasp from that
+  face and, with its fingers, the grasps across it and the top grasp closing across it), so
+  the target cannot be grasped until one moves; with the lateral one gone its outward face
+  is free, with the inward one gone the other lateral face. Units keep 15 cm apart. Goal:
+  every target On `tray1` (a square on table2 centred 0.12-0.25 m from an edge, 1.15-1.3
+  times what a grid of the targets needs).
   Check: every direction of every target is closed, by its shape or by one of its own
-  blockers (never by a static body); with its blockers gone some direction is feasible; each
-  blocker is graspable as the scene stands; the tray holds the targets.
+  blockers (never by a static body or another unit); some blocker is graspable as the scene
+  stands and, once it is gone, so is the target; the tray holds the targets.
 - distractors N (3 targets among N = 1-50 boxes): targets box0-box2 within 0.25 m of an
   edge of table1, 12 cm clear of everything; the N others anywhere on table1 (two thirds)
   and table2, 2 cm apart, 10 cm clear of the tray. Goal: the targets On `tray1` on table2.
@@ -36,7 +41,7 @@ Layouts (table1 at the origin holds the boxes; the goal regions stand on other t
   the table edge, 5-7 cm long (graspable from the edge), so the fingers of every grasp of
   the target hit it. Pairs keep 20 cm apart. Goal: the targets On `tray1` on table2 and each
   blocker `(AtPose box2i+1 p-box2i+1)`, back where it started.
-  Check: as clutter (each target closed by its blocker alone).
+  Check: as clutter (each target closed by its shape and its one blocker).
 """
 from __future__ import annotations
 
@@ -51,14 +56,17 @@ from treetamp.world.geometry import Solid, planar_penetration
 from treetamp.world.goals import initial_pose_name, parse_goal
 from treetamp.world.scenario import Box, Region, SceneSpec, Table
 
-STANDARD = ("sorting", "clutter", "distractors", "nonmonotonic")
 # --size: (smallest, largest, step); without --size each scene draws from DEFAULT_SIZES
 SIZES = {"sorting": (2, 20, 1), "clutter": (3, 18, 3), "distractors": (1, 50, 1), "nonmonotonic": (1, 4, 1)}
 DEFAULT_SIZES = {"sorting": (4, 8), "clutter": (3, 6), "distractors": (5, 15), "nonmonotonic": (1, 2)}
 WHAT = {"sorting": "boxes", "clutter": "objects (a third of them targets)",
         "distractors": "boxes besides the 3 targets", "nonmonotonic": "target/blocker pairs"}
 N_TARGETS = 3            # distractors
-PROBE_BASES = 12         # bases direction_feasible tries per direction
+# Base seeds (radius, angle, yaw in the reach ring) a probe tries per direction: facing the
+# target first, angles spread early; IK (the expensive part) from IK_BASES free ones at most.
+SEEDS = tuple((r, a, y) for y in (0.5, 0.3, 0.7) for r in (0.5, 0.2, 0.8)
+              for a in (0.5, 0.1, 0.9, 0.3, 0.7, 0.2, 0.8, 0.4, 0.6))
+IK_BASES = 6
 UNIT_GAP = {"clutter": 0.15, "nonmonotonic": 0.2}
 
 
@@ -87,9 +95,8 @@ def one_standard(family: str, name: str, rng: np.random.Generator, size: int | N
     """One try at a scene (generate.py's rejection loop calls it): None if it fails a check."""
     b = Builder(rng)
     lo, hi = DEFAULT_SIZES[family]
-    n = size if size is not None else int(rng.integers(lo, hi + 1))
-    if family == "clutter" and size is None:
-        n = 3 * max(1, n // 3)
+    step = SIZES[family][2]
+    n = size if size is not None else lo + step * int(rng.integers((hi - lo) // step + 1))
     spec = {"sorting": _sorting, "clutter": _clutter, "distractors": _distractors,
             "nonmonotonic": _nonmonotonic}[family](b, name, n)
     if spec is None or physics_problems(spec):
@@ -142,14 +149,13 @@ def _goal_tray(b: Builder, t: Table, boxes: list[Box], slack=(1.15, 1.3)) -> Reg
     return edge_tray(b, t, side, side)
 
 
-def _edge_boxes(b: Builder, t: Table, n: int, inset, gap: float, first: int = 0,
-                hrange=(0.08, 0.16)) -> bool:
-    """n boxes box{first}.. within `inset` of an edge of t, axis-aligned with it, `gap` apart."""
-    for i in range(first, first + n):
+def _edge_boxes(b: Builder, t: Table, n: int, inset, gap: float, hrange=(0.08, 0.16)) -> bool:
+    """n boxes box0.. within `inset` of an edge of t, axis-aligned with it, `gap` apart."""
+    for i in range(n):
         for _ in range(60):
             x, y, ang = b.edge_frame(t, b.u(*inset))
-            box = Box(f"box{i}", t.name, (rounded(x), rounded(y), wrap_yaw(ang + int(b.rng.integers(4)) * math.pi / 2)),
-                      b.box_size(*hrange))
+            yaw = wrap_yaw(ang + int(b.rng.integers(4)) * math.pi / 2)
+            box = Box(f"box{i}", t.name, (rounded(x), rounded(y), yaw), b.box_size(*hrange))
             if _clear(b, box, gap):
                 b.boxes.append(box)
                 break
@@ -174,14 +180,15 @@ def _strip(b: Builder, t: Table, name: str, m: int) -> Region | None:
     s = 1 if b.rng.uniform() < 0.5 else -1
     cx, cy = (off, s * inset) if long_x else (s * inset, off)
     size = (length, depth) if long_x else (depth, length)
-    return Region(name, t.name, (rounded(t.center[0] + cx), rounded(t.center[1] + cy)), (rounded(size[0]), rounded(size[1])))
+    return Region(name, t.name, (rounded(t.center[0] + cx), rounded(t.center[1] + cy)),
+                  (rounded(size[0]), rounded(size[1])))
 
 
 def _sorting(b: Builder, name: str, n: int) -> SceneSpec | None:
     big = n > 10
     t1 = b.table("table1", 0.0, 0.0, b.u(1.4, 1.8, 2) if big else b.u(1.0, 1.6, 2),
                  b.u(0.9, 1.1, 2) if big else b.u(0.7, 1.0, 2), b.u(0.6, 0.9, 2))
-    if not _edge_boxes(b, t1, n, (0.07, 0.3), 0.08):
+    if not _edge_boxes(b, t1, n, (0.07, 0.23), 0.08):
         return None
     sides = [0, 1, 2, 3]
     b.rng.shuffle(sides)
@@ -323,7 +330,8 @@ def region_layout(spec: SceneSpec, region: str) -> list[tuple[str, float, float]
     margin = 0.003
     for rows in range(1, len(names) + 1):
         cols = math.ceil(len(names) / rows)
-        if all(c * w + (c - 1) * PACK_GAP + 2 * margin <= span for c, span in ((cols, g.size[0]), (rows, g.size[1]))):
+        if all(c * w + (c - 1) * PACK_GAP + 2 * margin <= span
+               for c, span in ((cols, g.size[0]), (rows, g.size[1]))):
             x0 = g.center[0] - g.size[0] / 2 + margin + w / 2
             y0 = g.center[1] - g.size[1] / 2 + margin + w / 2
             return [(k, x0 + (i % cols) * (w + PACK_GAP), y0 + (i // cols) * (w + PACK_GAP))
@@ -352,11 +360,30 @@ def closed_by(ps, spec: SceneSpec, obj: str, movable) -> list[str]:
 
 
 def feasible(ps, obj: str) -> bool:
-    """Whether some direction of obj has a base and an IK solution (deterministic)."""
+    """Whether some direction of obj has a free hand, a collision-free base within reach and
+    an IK solution from it (deterministic). Base seeds that put the base into something are
+    skipped before IK (the expensive part): SEEDS of them, at most IK_BASES tried by IK."""
+    from treetamp.engine.kinds import Failed
     from treetamp.world.types import DIRECTIONS
 
     rng = np.random.default_rng(0)
-    return any(ps.direction_feasible(obj, d, rng, bases=PROBE_BASES)[0] for d in DIRECTIONS)
+    for d in DIRECTIONS:
+        if isinstance(ps.grasp_direction(obj, d), Failed):
+            continue
+        g = ps.grasp(obj, d)
+        if isinstance(g, Failed):
+            continue
+        tried = 0
+        for s in SEEDS:
+            q = ps.base_position(obj, g, s)
+            if isinstance(q, Failed):
+                continue
+            if not isinstance(ps.inverse_kinematics(obj, g, q, rng), Failed):
+                return True
+            tried += 1
+            if tried == IK_BASES:
+                break
+    return False
 
 
 def physics_problems(spec: SceneSpec) -> list[str]:

@@ -142,8 +142,10 @@ def goal_problems(spec, predicates: dict[str, int] | None = None) -> list[tuple[
 def _fact_problem(f: GoalFact, boxes: set[str], surfaces: set[str]) -> str | None:
     if f[0] in GEOMETRIC and f[1] not in boxes:
         return f"{f[1]!r} is not a box"
-    if f[0] == "on" and f[2] not in surfaces:
-        return f"{f[2]!r} is not a table or region"
+    if f[0] == "on" and f[2] not in surfaces and f[2] not in boxes:
+        return f"{f[2]!r} is not a table, region or box"
+    if f[0] == "on" and f[1] == f[2]:
+        return "a box cannot stand on itself"
     if f[0] == "atpose" and f[2] != initial_pose_name(f[1]):
         return f"the only pose a scene goal can name for {f[1]} is {initial_pose_name(f[1])}"
     return None
@@ -263,7 +265,7 @@ def resting_problem(spec, box: str, x: float, y: float, z_bottom: float) -> str 
         return None if abs(z_bottom) <= Z_TOL else f"{box} is over no table"
     top = t.size[2]
     support = spec.box(box).on
-    if support not in {t.name for t in spec.tables} and support != "floor":
+    if support in {o.name for o in spec.obstacles}:
         return None                  # it stands on an obstacle (a shelf), as the scene put it
     if abs(z_bottom - top) > Z_TOL:
         what = "floats" if z_bottom > top else "is sunk"
@@ -279,12 +281,26 @@ def world_box_pose(world, box: str) -> tuple[float, float, float, float]:
     return float(m[0, 3]), float(m[1, 3]), float(m[2, 3]) - sz / 2, yaw
 
 
+def on_box_problem(box: str, pose, below: str, below_solid: Solid) -> str | None:
+    """Why `(On box below)` does not hold with below a box: box rests on below's top face
+    (within 5 mm), its footprint inside it."""
+    x, y, z0, yaw = pose
+    if abs(z0 - below_solid.z1) > Z_TOL:
+        what = "floats" if z0 > below_solid.z1 else "is sunk"
+        return f"{box} {what} {abs(z0 - below_solid.z1) * 1000:.0f} mm {'above' if z0 > below_solid.z1 else 'into'} {below}"
+    return None
+
+
 def final_problems(spec, world) -> list[str]:
     """Every geometric goal fact (Holding, On, AtPose) checked in the World's final state,
-    and no box interpenetrating another (a box set down onto another, or into a wall).
+    every box resting on a table top or on the top of the box under it (nothing floating
+    or sunk), and no box interpenetrating another (set down onto another, or into a wall).
     The task's other facts are checked on the plan's symbolic effects (tasks/replay.py)."""
     out = []
     held = world.held[0] if world.held else None
+    poses = {b.name: world_box_pose(world, b.name) for b in spec.boxes if b.name != held}
+    solids = {n: Solid(n, x, y, yaw, spec.box(n).size[0] / 2, spec.box(n).size[1] / 2, z0,
+                       z0 + spec.box(n).size[2]) for n, (x, y, z0, yaw) in poses.items()}
     for f in parse_goal(spec.goal):
         if f[0] not in GEOMETRIC:
             continue
@@ -292,24 +308,31 @@ def final_problems(spec, world) -> list[str]:
             if held != f[1]:
                 out.append(f"at the end the hand holds {held or 'nothing'}, the goal wants {f[1]}")
             continue
-        if held == f[1]:
-            out.append(f"{f[1]} is still in the hand, the goal wants {show(f)}")
+        if held == f[1] or (f[0] == "on" and held == f[2]):
+            out.append(f"{held} is still in the hand, the goal wants {show(f)}")
             continue
-        pose = world_box_pose(world, f[1])
-        why = on_problem(spec, f[1], *pose, f[2]) if f[0] == "on" else at_pose_problem(spec, f[1], pose)
+        pose = poses[f[1]]
+        if f[0] == "atpose":
+            why = at_pose_problem(spec, f[1], pose)
+        elif f[2] in solids:
+            why = on_box_problem(f[1], pose, f[2], solids[f[2]])
+            corners = solids[f[1]].corners()
+            if why is None and not all(solids[f[2]].contains_xy(cx, cy, XY_TOL) for cx, cy in corners):
+                why = f"{f[1]} sticks out of {f[2]}'s top"
+        else:
+            why = on_problem(spec, f[1], *pose, f[2])
         if why:
             out.append(f"goal {show(f)} does not hold: {why}")
-    solids = []
-    for b in spec.boxes:
-        if b.name == held:
-            continue
-        x, y, z0, yaw = world_box_pose(world, b.name)
-        why = resting_problem(spec, b.name, x, y, z0)
+    for name, (x, y, z0, _) in poses.items():
+        under = [s for n, s in solids.items() if n != name and s.contains_xy(x, y) and abs(s.z1 - z0) <= Z_TOL]
+        if under:
+            continue                 # it rests on the box under its centre
+        why = resting_problem(spec, name, x, y, z0)
         if why:
             out.append(f"at the end {why}")
-        solids.append(Solid(b.name, x, y, yaw, b.size[0] / 2, b.size[1] / 2, z0, z0 + b.size[2]))
-    for i, a in enumerate(solids):
-        for b in solids[i + 1:]:
+    items = list(solids.values())
+    for i, a in enumerate(items):
+        for b in items[i + 1:]:
             if penetration(a, b) > OVERLAP_TOL:
                 out.append(f"{a.name} and {b.name} interpenetrate at the end")
     return out

@@ -8,7 +8,8 @@ node's line and column.
 Format decisions beyond DESIGN §8 (also written in docs/ARCHITECTURE.md by the lead):
 - `pose` is [x, y, yaw] as in DESIGN; [x, y, z, yaw] is also accepted, z being the
   height of the bottom face, and must match the support's top (else "floats"/"sunk").
-- `on` names `floor`, a table, or an obstacle (a static shelf or block); never a box.
+- `on` names `floor`, a table, an obstacle (a static shelf or block), or, for a box,
+  another box (a stack: x, y, yaw in world coordinates, the height from the box below).
 - `family` and `obstacles` are optional; every other key is required; unknown keys
   are errors (they are usually typos).
 """
@@ -121,7 +122,7 @@ class SceneSpec:
         for t in self.tables:
             if t.name == name:
                 return t.size[2]
-        for o in self.obstacles:
+        for o in self.obstacles + self.boxes:        # a shelf on a post, a box on a box
             if o.name == name:
                 return self.support_top(o.on) + o.size[2]
         raise KeyError(name)

@@ -1,0 +1,438 @@
+"""Blame: which fact stood in the way of a failed step, whether that is right, and forgetting it.
+
+An *obstruction* is an initial fluent fact that still held where a step failed, e.g.
+`(AtPose b p-b)` of the block standing where `a` must go, with the action the failed step
+was for (`before`: that action must come after the fact is undone). It is found from the
+problem itself, not only from what a stream says:
+- the step *read* it: every argument of the fact is among the step's real inputs
+  (`t-cfree(a #p b p-b)` failing reads `(AtPose b p-b)`), or
+- the failure *named* it: an argument of the fact is among `Failure.culprits` (the robot's
+  hand probe, placements and IK name the box they hit),
+and it is not the subject's own fact: a fact made only of the real arguments of the
+actions that count on the step (`(AtPose b p-b)` for the grasp of b itself, or for a base
+sample that serves it) is never in the way.
+
+Blame must be right (issue 20): a step fed by a sample (a placement, a base, a generator's
+draw) may fail on a fact by bad luck, and blamed at once a bystander opens futile
+skeletons (block C on PDDLStream's 2-D blocked, the neighbours of an unreachable target).
+So an obstruction is *confirmed* only when moving it is the way out:
+- at once when the failed step depends on no decision;
+- below the nearest decision the step depends on, if it is continuous (a sample): when at
+  least CONFIRM_MIN of its children failed on it and they are at least CONFIRM_SHARE of its
+  children (every placement in a taken region fails on the box in it; one sample in ten
+  hits C);
+- if it is discrete (the grasp direction of the hand probe): when every choice has been
+  tried and none got past the step (a pocket whose open side a box closes; with a free
+  side, moving the box that closes another is no way out: packing's boxes stand close).
+A confirmed obstruction that does not help is *forgotten*: once its step has run
+FORGET_AFTER times with the fact undone (the blocker moved) and never once passed, it
+leaves the blame and is not confirmed again.
+
+Refuted tests: a test on one placeholder, drawn by a stream instance on real inputs, that
+failed on CONFIRM_MIN draws and never passed is taken as false on every draw of that
+instance (no pose of `grey` lies in `red`): the skeleton source plans without assuming it.
+Only for pure steps (no world, no fluents); refutations reorder, they never lose a plan.
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+from treetamp.skeleton.types import ActionStep, Skeleton, Step, StreamStep, is_placeholder
+
+CONFIRM_MIN = 3
+CONFIRM_SHARE = 0.5
+FORGET_AFTER = 20
+
+Fact = tuple[str, ...]
+# The action an obstruction's step was for: its name, (position, real object) of the
+# arguments that identify it (the subject: `place` of `a`), and where its placeholders the
+# step read or made come from: (stream, its inputs then outputs, each a real object or the
+# int position of the action's argument), e.g. ("s-region", ("a", "table", 2)): a pose of
+# `a` in `table`, not on the stove. None: the goal.
+Made = tuple[tuple[str, tuple[str | int, ...]], ...]
+Before = tuple[str, tuple[tuple[int, str], ...], Made] | None
+
+
+@dataclass(frozen=True)
+class Refutation:
+    """A test that fails on every output of one stream instance, e.g. `t-region(a, ?, red)` on
+    the poses of `s-region(a, grey)` (red cannot hold a block): the planner need not assume
+    it. `inputs`: the test's inputs, each a real object or, for the one placeholder, the
+    (stream, inputs) of the instance that makes it."""
+
+    stream: str
+    inputs: tuple[str | tuple[str, tuple[str, ...]], ...]
+    # A generator on real inputs that gave nothing at all: certain, so the branches that
+    # count on it are closed (a refuted test is only very likely false: its skeletons wait).
+    certain: bool = False
+
+
+@dataclass(frozen=True)
+class Obstruction:
+    fact: Fact                    # the initial fluent fact in the way
+    before: Before                # undo it before this action (None: at some point)
+    stream: str                   # the step that failed on it
+    subject: tuple[str, ...]      # that step's real inputs other than the fact's arguments
+
+
+class Blame(Counter):
+    """Blamed objects (counts, what skeleton scoring reads) with the confirmed obstructions
+    behind them (`obstructions`: obstruction -> failures, what targeted questions read)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.obstructions: dict[Obstruction, int] = {}
+        self.forgotten: set[Obstruction] = set()      # confirmed once, then shown not to help
+        self.refuted: set[Refutation] = set()         # tests known false on a maker's outputs
+
+
+@dataclass
+class _Watch:
+    tries: int = 0
+    passes: int = 0
+
+
+class BlameBook:
+    """Obstructions seen, confirmed and forgotten during one search."""
+
+    def __init__(self) -> None:
+        self.blame = Blame()
+        self.new = False                  # an obstruction was confirmed since the last look
+        self.forgotten = self.blame.forgotten
+        self._seen: dict[tuple[int, Obstruction], set[int]] = {}
+        self._watch: dict[Obstruction, _Watch] = {}
+        self._plans: dict[int, _Plan] = {}
+        self._tests: dict[Refutation, dict[int, set[int]]] = {}     # failures by anchor node
+        self._passed: set[Refutation] = set()
+
+    @property
+    def watching(self) -> bool:
+        """Some confirmed obstruction waits to show whether undoing it helps."""
+        return bool(self._watch)
+
+    @property
+    def testing(self) -> bool:
+        """Some test has failures that a pass would clear."""
+        return bool(self._tests)
+
+    # -- failures -----------------------------------------------------------------------
+    def failed(self, step: Step, node: Any, child: Any, failure: Any, standing: frozenset | None,
+               movable: frozenset | None, pure: bool = False) -> None:
+        """A step run at `node` failed (its terminal `child`): note what was in its way.
+        `standing`: the initial fluent facts that still held there (None: the runner cannot
+        say; the step's real inputs and culprits are then blamed as objects, as before).
+        `pure`: the step's answer depends on its inputs alone (a test that may be refuted)."""
+        skeleton = node.branch.skeleton
+        culprits = tuple(getattr(failure, "culprits", ()) or ())
+        if standing is None:
+            self._objects_only(step, skeleton, culprits, movable)
+            return
+        plan = self._plan(skeleton)
+        reason = getattr(failure, "reason", "")
+        if pure and reason == "false":
+            self._test_failed(step, plan, node, child)
+        elif (pure and reason == "exhausted" and isinstance(step, StreamStep) and step.outputs
+              and node.kind == "decision" and len(node.children) == 1
+              and not any(is_placeholder(x) for x in step.inputs)):
+            # The first draw of a generator (draws are shared by equal inputs): it gave nothing.
+            r = Refutation(step.stream, tuple(step.inputs), certain=True)
+            if r not in self.blame.refuted:
+                self.blame.refuted.add(r)
+                self.new = True
+        before, own = plan.before(step)
+        real = {n for n in _inputs(step) if not is_placeholder(n)}
+        named = set(culprits)
+        found = []
+        for f in standing:
+            args = set(f[1:])
+            if not args or args <= own:
+                continue
+            if args <= real or args & named:
+                found.append(Obstruction(f, before, step.name, tuple(sorted(real - args))))
+        anchor, below = plan.anchor(step, node, child)
+        discrete = anchor is not None and anchor.segment.decision.kind == "discrete"
+        for ob in found:
+            if ob in self.blame.obstructions:
+                self._add(ob)
+            elif ob in self.forgotten:
+                continue
+            elif anchor is None:
+                self._confirm(ob)
+            else:
+                seen = self._seen.setdefault((anchor.id, ob), set())
+                seen.add(below.id)
+                if not discrete and len(seen) >= CONFIRM_MIN and \
+                        len(seen) >= CONFIRM_SHARE * len(anchor.children):
+                    self._confirm(ob)
+        if discrete:
+            self._choices_done(anchor, node.level)
+
+    def _choices_done(self, anchor: Any, level: int) -> None:
+        """A discrete decision (the grasp direction) whose every choice has been tried and
+        failed before passing `level`: what its failures named is confirmed. One choice that
+        passed (a free side) and moving the box in front of another is no way out."""
+        choices = anchor.decision_choices()
+        if choices is None or len(anchor.children) < len(choices):
+            return
+        named = [ob for (a, ob) in self._seen if a == anchor.id and ob not in self.blame.obstructions
+                 and ob not in self.forgotten]
+        if not named:
+            return
+        if any(n.level > level for n in anchor.walk()):
+            for ob in named:
+                del self._seen[(anchor.id, ob)]          # a choice got through: never confirmed
+            return
+        for ob in named:
+            self._confirm(ob)
+
+    def _test_failed(self, step: Step, plan: "_Plan", node: Any, child: Any) -> None:
+        r = plan.refutation(step)
+        if r is None or r in self.blame.refuted or r in self._passed:
+            return
+        anchor, below = plan.anchor(step, node, child)
+        if anchor is None:
+            return                       # no sample: decided before planning, or deterministic
+        # Samples that failed this test, whichever node drew them; one pass and it is not
+        # refuted (`passed`). The share rule of obstructions does not apply: the samples that
+        # failed earlier on another test never came to this one.
+        seen = self._tests.setdefault(r, {}).setdefault(0, set())
+        seen.add(below.id)
+        if len(seen) >= CONFIRM_MIN:
+            self.blame.refuted.add(r)
+            self.new = True
+
+    def passed(self, step: Step, node: Any) -> None:
+        """A test that some failures count against passed once: it is not refuted."""
+        if not self._tests or not isinstance(step, StreamStep) or step.outputs:
+            return
+        r = self._plan(node.branch.skeleton).refutation(step)
+        if r is not None and r in self._tests:
+            self._passed.add(r)
+            del self._tests[r]
+
+    def ran(self, step: Step, ok: bool, standing_of) -> None:
+        """Every step run: a confirmed obstruction's step with its fact undone counts towards
+        whether undoing it helps. `standing_of()` gives the standing facts (asked lazily)."""
+        if not self._watch:
+            return
+        watched = [ob for ob in self._watch if ob.stream == step.name]
+        if not watched:
+            return
+        real = {n for n in _inputs(step) if not is_placeholder(n)}
+        standing = None
+        for ob in watched:
+            if not set(ob.subject) <= real:
+                continue
+            if standing is None:
+                standing = standing_of()
+                if standing is None:
+                    return
+            if ob.fact in standing:
+                continue
+            w = self._watch[ob]
+            w.tries += 1
+            w.passes += ok
+            if w.passes == 0 and w.tries >= FORGET_AFTER:
+                self._forget(ob)
+
+    # -- bookkeeping ---------------------------------------------------------------------
+    def _confirm(self, ob: Obstruction) -> None:
+        self.blame.obstructions[ob] = 0
+        self._watch[ob] = _Watch()
+        self.new = True
+        self._add(ob)
+
+    def _add(self, ob: Obstruction) -> None:
+        self.blame.obstructions[ob] += 1
+        for a in ob.fact[1:]:
+            self.blame[a] += 1
+
+    def _forget(self, ob: Obstruction) -> None:
+        n = self.blame.obstructions.pop(ob)
+        self._watch.pop(ob, None)
+        self.forgotten.add(ob)
+        for a in ob.fact[1:]:
+            self.blame[a] -= n
+            if self.blame[a] <= 0:
+                del self.blame[a]
+
+    def _objects_only(self, step: Step, skeleton: Skeleton, culprits: tuple, movable) -> None:
+        """A runner that cannot say which facts stand: blame the step's real inputs and its
+        culprits that the branch never acts on (and that some action could move)."""
+        acted = skeleton.acted_on
+        for name in dict.fromkeys(tuple(_inputs(step)) + culprits):
+            if not is_placeholder(name) and name not in acted and (movable is None or name in movable):
+                if name not in self.blame:
+                    self.new = True
+                self.blame[name] += 1
+
+    def _plan(self, skeleton: Skeleton) -> "_Plan":
+        key = id(skeleton)
+        got = self._plans.get(key)
+        if got is None or got.skeleton is not skeleton:
+            got = self._plans[key] = _Plan(skeleton)
+        return got
+
+
+def refutations_in(skeleton: Skeleton) -> set[Refutation]:
+    """The Refutation patterns of the skeleton's tests (what a refuted pattern demotes)."""
+    plan = _Plan(skeleton)
+    out = set()
+    for op in skeleton.operators:
+        r = plan.refutation(op)
+        if r is not None:
+            out.add(r)
+    return out
+
+
+class _Plan:
+    """One skeleton's operators, indexed for blame: who made each placeholder, which action
+    each step is for."""
+
+    def __init__(self, skeleton: Skeleton) -> None:
+        self.skeleton = skeleton
+        self.ops = skeleton.operators
+        self.index = {id(op): i for i, op in enumerate(self.ops)}
+        self.maker: dict[str, int] = {}
+        for i, op in enumerate(self.ops):
+            if isinstance(op, StreamStep):
+                for o in op.outputs:
+                    self.maker.setdefault(o, i)
+        self._before: dict[int, tuple[Before, set]] = {}
+        self._levels: dict[int, int] | None = None
+
+    def levels(self, branch) -> dict[int, int]:
+        """Operator index of each decision step -> the level of its depth (the same for every
+        branch of this skeleton: segments follow from the runner's kinds)."""
+        if self._levels is None:
+            self._levels = {}
+            for level, seg in enumerate(branch.segments):
+                if seg.kind == "decision" and seg.decision is not None:
+                    i = self.index.get(id(seg.steps[0]))
+                    if i is not None:
+                        self._levels[i] = level
+        return self._levels
+
+    def before(self, step: Step) -> tuple[Before, set]:
+        """The action `step` is for, and the real arguments of every action that counts on
+        it (a fact made of those only is the subject's own, never in its way).
+
+        The actions that count on a stream are those taking what it made, directly or
+        through other streams (a base sample is for the base move and the pick from it);
+        on a test, the next action; an action counts on itself. The action it is *for* is the
+        first of them whose real arguments meet the step's (the pick of `box0`, not the base
+        move before it), else the first."""
+        i = self.index.get(id(step))
+        if i is None:
+            return None, set()
+        got = self._before.get(i)
+        if got is not None:
+            return got
+        acts = _for_actions(self.ops, i)
+        subject = {n for n in _inputs(step) if not is_placeholder(n)}
+        own = {a for act in acts for a in act.args if not is_placeholder(a)}
+        act = next((a for a in acts if subject & set(a.args)), acts[0] if acts else None)
+        if act is None:
+            got = (None, own)
+        else:
+            real = [(j, a) for j, a in enumerate(act.args) if not is_placeholder(a)]
+            fixed = tuple((j, a) for j, a in real if a in subject) or tuple(real)
+            made = self._made(step, act)
+            got = ((act.action, fixed, made) if fixed else None, own)
+        self._before[i] = got
+        return got
+
+    def refutation(self, step: Step) -> Refutation | None:
+        """The test as a Refutation pattern: one placeholder input, made by an instance on
+        real inputs; None otherwise (two sampled inputs: the failure is about their pair)."""
+        if not isinstance(step, StreamStep) or step.negated:
+            return None
+        holes = [x for x in step.inputs if is_placeholder(x)]
+        if step.outputs:
+            return None if holes else Refutation(step.stream, tuple(step.inputs), certain=True)
+        if len(holes) != 1:
+            return None
+        k = self.maker.get(holes[0])
+        if k is None:
+            return None
+        maker = self.ops[k]
+        if len(maker.outputs) != 1 or any(is_placeholder(x) for x in maker.inputs):
+            return None
+        made = (maker.stream, tuple(maker.inputs))
+        return Refutation(step.stream, tuple(made if x == holes[0] else x for x in step.inputs))
+
+    def _made(self, step: Step, act: ActionStep) -> Made:
+        """Where the action's placeholders that `step` read or made come from, as far as
+        the action's own arguments and real objects can say it."""
+        touched = set(_inputs(step)) | set(step.outputs if isinstance(step, StreamStep) else ())
+        position = {a: j for j, a in enumerate(act.args) if is_placeholder(a)}
+        out = []
+        for a, j in sorted(position.items(), key=lambda kv: kv[1]):
+            k = self.maker.get(a)
+            if a not in touched or k is None:
+                continue
+            maker = self.ops[k]
+            entries: list[str | int] = []
+            for x in maker.inputs + maker.outputs:
+                if not is_placeholder(x):
+                    entries.append(x)
+                elif x in position:
+                    entries.append(position[x])
+                else:
+                    break                # made from something the action does not name
+            else:
+                out.append((maker.stream, tuple(entries)))
+        return tuple(dict.fromkeys(out))
+
+    def anchor(self, step: Step, node: Any, child: Any) -> tuple[Any, Any]:
+        """The nearest decision node the failed step depends on (through the placeholders it
+        reads; the step itself, for a sampler), and its child on the way to the failure;
+        (None, None) when the step depends on no decision."""
+        i = self.index.get(id(step))
+        levels = self.levels(node.branch)
+        best = levels.get(i)                     # the failing step is itself a decision
+        if best is None:
+            todo = [n for n in _inputs(step) if is_placeholder(n)]
+            done: set[str] = set()
+            while todo:
+                name = todo.pop()
+                if name in done:
+                    continue
+                done.add(name)
+                j = self.maker.get(name)
+                if j is None:
+                    continue
+                if j in levels:          # a decision: what it read was decided before it
+                    best = levels[j] if best is None else max(best, levels[j])
+                    continue
+                todo += [n for n in _inputs(self.ops[j]) if is_placeholder(n)]
+        if best is None:
+            return None, None
+        below, at = child, node
+        while at is not None and not (at.level == best and at.kind == "decision"):
+            below, at = at, at.parent
+        return (at, below) if at is not None else (None, None)
+
+
+def _for_actions(ops: tuple, i: int) -> list[ActionStep]:
+    """The actions that count on operator i (see _Plan.before), in order."""
+    op = ops[i]
+    if isinstance(op, ActionStep):
+        return [op]
+    made = set(op.outputs)
+    out = []
+    for later in ops[i + 1:]:
+        if isinstance(later, ActionStep):
+            if not made:
+                return [later]
+            if made & set(later.args):
+                out.append(later)
+        elif made and made & set(later.inputs):
+            made |= set(later.outputs)
+    return out
+
+
+def _inputs(step: Step) -> Iterable[str]:
+    return step.inputs if isinstance(step, StreamStep) else step.args
