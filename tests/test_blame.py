@@ -200,6 +200,46 @@ def test_an_obstruction_that_helps_once_is_kept():
     assert book.blame.obstructions
 
 
+def _probe_tree():
+    """A branch: a discrete choice of side, then a probe of that side of box0."""
+    side = StreamStep("side", ("box0",), ("#d0",), (("side", "box0", "#d0"),))
+    probe = StreamStep("probe", ("box0", "#d0"), ("#g0",), (("grasp", "box0", "#d0", "#g0"),))
+    pick = ActionStep("pick", ("box0", "p-box0", "#g0"))
+    sk = Skeleton((pick,), (side, probe, pick))
+    kinds = {"side": Decision("discrete", choices=("front", "top"))}
+    br = Branch(sk, segment_operators(sk.operators, lambda s: kinds.get(s.name)), 0)
+    root = Node(0, "skeleton", branch=br)
+    dec = Node(1, "decision", parent=root, branch=br, level=0)
+    root.children.append(dec)
+    return probe, dec
+
+
+def _side(book: BlameBook, probe, dec, i: int, named: tuple, passed: bool = False) -> None:
+    t = Node(10 + i, "transition", parent=dec, branch=dec.branch, level=1, decision=i)
+    dec.children.append(t)
+    if passed:
+        t.children.append(Node(50 + i, "transition", parent=t, branch=dec.branch, level=2))
+        return
+    term = Node(100 + i, "terminal", parent=t, branch=dec.branch, level=1)
+    t.children.append(term)
+    book.failed(probe, t, term, Failure("probe", "grasp-infeasible", culprits=named),
+                frozenset({("atpose", "box1", "p-box1")}), None)
+
+
+@pytest.mark.parametrize("other_side", ["wall", "free"])
+def test_a_box_closing_one_side_is_blamed_only_when_no_side_is_free(other_side):
+    """The hand probe hits box1 at the front of box0. In a pocket (the top closed by a shelf)
+    moving box1 is the way out; beside a free side (packing's boxes stand close) it is not,
+    and before, it was blamed at once and opened futile "move box1 first" skeletons."""
+    book = BlameBook()
+    probe, dec = _probe_tree()
+    _side(book, probe, dec, 0, ("box1", "p-box1"))
+    assert not book.blame.obstructions              # one side of two tried
+    # the last side: a wall (its failure names nothing itself), or free
+    _side(book, probe, dec, 1, (), passed=other_side == "free")
+    assert bool(book.blame.obstructions) == (other_side == "wall")
+
+
 # ---------------------------------------------------------------- the targeted question
 BLOCKS = """
 (define (domain stack)
@@ -286,9 +326,23 @@ def test_picking_up_a_block_no_goal_names_is_removable(extra):
     if extra:
         # the pick of c goes; the moves to c and home join into one move home
         assert sets == [(5,)] and count_removable(sets, sk, dom) == 1
-        assert reduce(dom, streams, prob, sk) == (tuple(range(7)), 1)   # a join: kept, counted
+        assert reduce(dom, streams, prob, sk) == (tuple(range(7)), 1, 1)   # a join: kept, counted
     else:
-        assert sets == [] and reduce(dom, streams, prob, sk)[1] == 0
+        assert sets == [] and reduce(dom, streams, prob, sk)[1:] == (0, 0)
+
+
+def test_an_action_that_goes_without_re_planning_a_motion_is_left_out():
+    """PDDLStream's `temporal` once had a fourth start-cooking that nothing needed: a pure drop.
+    Here block c is picked up at home, after the goal holds."""
+    from treetamp.skeleton.removable import reduce
+
+    dom, streams, prob, sk = _detour(False)
+    pick = ActionStep("pick", ("c", "pc", "home"))
+    sk = Skeleton(sk.actions + (pick,),
+                  sk.operators + (StreamStep("s", (), (), (("kin", "c", "pc", "home"),)), pick))
+    assert reduce(dom, streams, prob, sk) == (tuple(range(5)), 1, 0)
+    sol = solve(cook_problem(0), seed=0, time_limit=20)
+    assert sol.stats["removable"] == 0 and "removable_dropped" in sol.stats
 
 
 # ---------------------------------------------------------------- the occupied family

@@ -141,15 +141,19 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
     def value(name: str):
         return b[name] if is_placeholder(name) else table.value(name)
 
-    # Removable actions (skeleton/removable.py): counted on every plan; left out where they
-    # go without re-planning a motion and there is no world whose motions assumed them.
-    keep, stats["removable"] = range(len(result.plan)), 0
+    # Removable actions (skeleton/removable.py), checked on every plan: left out where they
+    # go without re-planning a motion and there is no world whose motions assumed them
+    # (`removable_dropped`); `removable` counts those the returned plan still holds.
+    keep, stats["removable"], stats["removable_dropped"] = range(len(result.plan)), 0, 0
     try:
         from treetamp.skeleton.removable import reduce
 
-        kept, stats["removable"] = reduce(problem.domain, problem.streams, pddl, result.skeleton)
+        kept, found, left = reduce(problem.domain, problem.streams, pddl, result.skeleton)
         if problem.world is None and len(kept) < len(result.plan):
             keep = kept
+            stats["removable"], stats["removable_dropped"] = left, found - left
+        else:
+            stats["removable"] = found
     except Exception:  # noqa: BLE001 - advice about a plan never fails the solve
         pass
     plan, cost = [], 0.0

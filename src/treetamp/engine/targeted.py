@@ -116,6 +116,8 @@ def question(domain: Domain, streams: StreamFile | None, pddl: Problem, obstruct
     makers: set[str] = set()
     for k, (before, fs) in enumerate(sorted(groups.items(), key=lambda kv: str(kv[0]))):
         name, fixed, provenance = before
+        if streams is None:
+            provenance = ()              # no stream file to certify where a value came from
         const = _Constants(k, predicates, init)
         subject = f"treetamp-subject-{k}"
         predicates[subject] = _params(len(fixed))

@@ -19,7 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
-from treetamp.lang.ast import Action, Atom, Domain, Literal, Param, Problem, StreamFile, subeffects
+from treetamp.lang.ast import (Action, Atom, Domain, Literal, Param, Problem, StreamFile, subeffects,
+                               subformulas)
 from treetamp.lang.semantics import FactIndex, Objects, derive, fact, holds, positive_atoms, successor
 from treetamp.skeleton.types import ActionStep, Skeleton, StreamStep
 
@@ -73,22 +74,37 @@ class Removal:
                     static.add(f)
         self.static = frozenset(static)
         self._links = {a.name: _links(a) for a in domain.actions}
+        heads = {ax.head.predicate for ax in domain.axioms}
+        self._reads_derived = {a.name: any(isinstance(x, Atom) and x.predicate in heads
+                                           for x in subformulas(a.precondition))
+                               for a in domain.actions}
         self._memo: dict = {}
+        self._before: list[frozenset] | None = None    # the plan's states, once replayed
 
     # -- replay --------------------------------------------------------------------------
-    def _facts(self, state: frozenset, assumed: Sequence[tuple] = ()) -> FactIndex:
-        facts = set(state) | self.static | set(assumed)
-        for f, reads, then in self.conditional:
-            if frozenset(g for g in state if g[0] in reads) == then:
-                facts.add(f)
-        return derive(self.domain.axioms, FactIndex(facts), self.objects)
+    def _facts(self, state: frozenset, assumed: Sequence[tuple] = (), derived: bool = True) -> FactIndex:
+        """The facts true in `state` (derived ones too, where asked); one per state: the
+        replays of one plan share most of their states."""
+        key = (state, tuple(assumed), derived)
+        got = self._memo.get(key)
+        if got is None:
+            facts = set(state) | self.static | set(assumed)
+            for f, reads, then in self.conditional:
+                if frozenset(g for g in state if g[0] in reads) == then:
+                    facts.add(f)
+            got = FactIndex(facts)
+            if derived:
+                got = derive(self.domain.axioms, got, self.objects)
+            self._memo[key] = got
+        return got
 
     def _applicable(self, step: ActionStep, state: frozenset) -> bool:
         act = self.domain.action(step.action)
         subst = dict(zip((p.name for p in act.params), step.args))
         assumed = [fact(a, subst) for a in positive_atoms(act.precondition)
                    if FRESH in fact(a, subst)]
-        return holds(act.precondition, self._facts(state, assumed), self.objects, subst)
+        return holds(act.precondition, self._facts(state, assumed, self._reads_derived[act.name]),
+                     self.objects, subst)
 
     def _apply(self, step: ActionStep, state: frozenset) -> frozenset:
         nxt = successor(self.domain, step.action, step.args, FactIndex(set(state) | self.static),
@@ -97,10 +113,14 @@ class Removal:
 
     def reaches(self, steps: Sequence[ActionStep]) -> bool:
         state = self.init
+        states = [state]
         for step in steps:
             if not self._applicable(step, state):
                 return False
             state = self._apply(step, state)
+            states.append(state)
+        if steps is self.actions:
+            self._before = states              # the plan's own states: prefixes of the drops
         return holds(self.goal, self._facts(state), self.objects, {})
 
     def without(self, i: int) -> tuple[int, ...] | None:
@@ -108,8 +128,12 @@ class Removal:
         without them; None if it is not."""
         kept: list[tuple[ActionStep, frozenset, int]] = []      # (step, state before, index)
         dropped = [i]
-        state = self.init
-        for j, step in enumerate(self.actions):
+        before = self._before
+        start = i if before is not None else 0
+        if before is not None:
+            kept = [(self.actions[j], before[j], j) for j in range(i)]
+        state = before[i] if before is not None else self.init
+        for j, step in enumerate(self.actions[start:], start):
             if j == i:
                 continue
             if self._applicable(step, state):
@@ -211,22 +235,25 @@ def _has(streams: StreamFile, name: str) -> bool:
 
 
 def reduce(domain: Domain, streams: StreamFile | None, problem: Problem, skeleton: Skeleton,
-           extra_init: Iterable[Atom] = ()) -> tuple[tuple[int, ...], int]:
-    """(the actions to keep, how many are removable). Removable sets that go without joining
-    motions are left out of the kept actions, one after another while the goal is still
-    reached; the count covers every removable action (count_removable)."""
+           extra_init: Iterable[Atom] = ()) -> tuple[tuple[int, ...], int, int]:
+    """(the actions to keep, how many removable actions were found, how many of them the
+    kept actions still hold). Removable sets that go without joining motions are left out,
+    one after another while the goal is still reached; the counts are count_removable's."""
     r = Removal(domain, streams, problem, skeleton, extra_init)
     keep = list(range(len(r.actions)))
     if not r.reaches(r.actions):
-        return tuple(keep), 0
+        return tuple(keep), 0, 0
     sets = []
     covered: set[int] = set()
     for i in range(len(r.actions)):
         if i not in covered and (got := r.without(i)) is not None:
             sets.append(got)
             covered |= set(got)
+    left = []
     for s in sets:
         trial = [k for k in keep if k not in s]
         if len(trial) < len(keep) and r.reaches([r.actions[k] for k in trial]):
             keep = trial
-    return tuple(keep), count_removable(sets, skeleton, domain)
+        else:
+            left.append(s)
+    return tuple(keep), count_removable(sets, skeleton, domain), count_removable(left, skeleton, domain)

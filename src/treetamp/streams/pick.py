@@ -119,12 +119,13 @@ class PickStreams:
 
         A failure names the body the hand hits as in the way (`Failed.culprits`: the body and
         its initial pose's object, as the problem names them), so the engine's blame asks for
-        skeletons that move it first. Only this stream blames: the hand probe depends on no
-        sample, so what it hits closes that side for every base. What a sampled base,
-        placement, IK solution or motion hits says little (the next sample may miss it):
-        blamed from those, bystander boxes next to an unreachable target opened 52 futile
-        set-aside skeletons in one trial (unreachable-0-014), and placements next to a box
-        made skeletons that move it open first in a rearrange one."""
+        skeletons that move it first. The hand probe depends on no sample, so what it hits
+        closes that side for every base; the engine blames it once every side failed
+        (search/blame.py). Placements and IK name what they hit too, and the engine blames it
+        only when most samples fail on it: blamed from single samples, bystander boxes next
+        to an unreachable target opened 52 futile set-aside skeletons in one trial
+        (unreachable-0-014), and placements next to a box made skeletons that move it open
+        first in a rearrange one."""
         d = Direction(str(direction))
         size = self._obj_size(obj)
         failure = Failed("grasp-infeasible", f"{obj} {d}: {G.infeasible_reason(d, size)}")

@@ -15,8 +15,9 @@ engine kind (engine/kinds.py) over PickStreams:
 
 Nothing is memoised that reads the simulator's changing state (the hand, later the boxes);
 the motions' lengths are the node's motion cost (eq. 2). The streams return their value or
-the engine's `Failed` themselves (sample-grasp names the body in the way as culprits), so
-the map binds them as they are. The actions update the World: base moved, box attached or
+the engine's `Failed` themselves (sample-grasp, sample-place-pose and inverse-kinematics
+name the box in the way as culprits, search/blame.py decides whether to blame it), so the
+map binds them as they are. The actions update the World: base moved, box attached or
 released, so later streams see them.
 """
 from __future__ import annotations

@@ -43,6 +43,17 @@ def robot_solid(spec: SceneSpec) -> Solid:
     return Solid("robot", x, y, yaw, BASE_SIZE[0] / 2, BASE_SIZE[1] / 2, 0.0, ROBOT_HEIGHT)
 
 
+def _support_loop(item, by_name: dict) -> str | None:
+    """The name where following `on` from item comes back round (None: it reaches the ground)."""
+    chain, cur = {item.name}, item.on
+    while cur in by_name:
+        if cur in chain:
+            return cur
+        chain.add(cur)
+        cur = by_name[cur].on
+    return None
+
+
 def _support_problems(spec: SceneSpec) -> list[Problem]:
     problems: list[Problem] = []
     tables = {t.name for t in spec.tables}
@@ -66,22 +77,13 @@ def _support_problems(spec: SceneSpec) -> list[Problem]:
                 problems.append(((key, i, "on"), f"unknown support {o.on!r} for {o.name} "
                                  f"(known: {', '.join(known + sorted(boxes))})"))
             elif key == "boxes" and o.on in boxes:
-                chain, cur = {o.name}, o.on      # a stack must not stand on itself
-                below = {b.name: b for b in spec.boxes}
-                while cur in below:
-                    if cur in chain:
-                        problems.append(((key, i, "on"), f"box {o.name} stands on itself through {cur}"))
-                        break
-                    chain.add(cur)
-                    cur = below[cur].on
+                loop = _support_loop(o, {b.name: b for b in spec.boxes})     # a stack on itself
+                if loop:
+                    problems.append(((key, i, "on"), f"box {o.name} stands on itself through {loop}"))
             elif key == "obstacles":
-                chain, cur = {o.name}, o.on      # obstacles on obstacles must not form a loop
-                while cur in obstacles:
-                    if cur in chain:
-                        problems.append(((key, i, "on"), f"obstacle {o.name} supports itself through {cur}"))
-                        break
-                    chain.add(cur)
-                    cur = obstacles[cur].on
+                loop = _support_loop(o, obstacles)
+                if loop:
+                    problems.append(((key, i, "on"), f"obstacle {o.name} supports itself through {loop}"))
     for i, field_, message in region_problems(spec):
         problems.append((("regions", i, field_), message))
     problems += [(("goal", off), m) for off, m in goal_problems(spec)]
