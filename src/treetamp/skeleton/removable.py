@@ -179,18 +179,7 @@ def removable(domain: Domain, streams: StreamFile | None, problem: Problem, skel
     reached: one per action that can, with what depends on it; [] for a plan that needs
     every action (or that this check cannot replay)."""
     r = Removal(domain, streams, problem, skeleton, extra_init)
-    if not r.reaches(r.actions):
-        return []
-    out: list[tuple[int, ...]] = []
-    covered: set[int] = set()
-    for i in range(len(r.actions)):
-        if i in covered:
-            continue
-        got = r.without(i)
-        if got is not None:
-            out.append(got)
-            covered |= set(got)
-    return out
+    return _sets(r) if r.reaches(r.actions) else []
 
 
 def count_removable(sets: list[tuple[int, ...]], skeleton: Skeleton, domain: Domain) -> int:
@@ -243,12 +232,7 @@ def reduce(domain: Domain, streams: StreamFile | None, problem: Problem, skeleto
     keep = list(range(len(r.actions)))
     if not r.reaches(r.actions):
         return tuple(keep), 0, 0
-    sets = []
-    covered: set[int] = set()
-    for i in range(len(r.actions)):
-        if i not in covered and (got := r.without(i)) is not None:
-            sets.append(got)
-            covered |= set(got)
+    sets = _sets(r)
     left = []
     for s in sets:
         trial = [k for k in keep if k not in s]
@@ -257,3 +241,13 @@ def reduce(domain: Domain, streams: StreamFile | None, problem: Problem, skeleto
         else:
             left.append(s)
     return tuple(keep), count_removable(sets, skeleton, domain), count_removable(left, skeleton, domain)
+
+
+def _sets(r: Removal) -> list[tuple[int, ...]]:
+    sets: list[tuple[int, ...]] = []
+    covered: set[int] = set()
+    for i in range(len(r.actions)):
+        if i not in covered and (got := r.without(i)) is not None:
+            sets.append(got)
+            covered |= set(got)
+    return sets
