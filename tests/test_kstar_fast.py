@@ -128,8 +128,8 @@ def test_skeletons_are_the_same_on_the_subprocess_path(cache_home, monkeypatch, 
     # Without the guards against shuffling a box (not picked up again where it was just set
     # down, nor set down where it was just picked up), K* returns place-and-pick-again loops
     # that the builder rejects: the doubling loop runs.
-    text = (PKG / "pick_domain.pddl").read_text().replace("(not (Released ?o ?p))", "")
-    text = text.replace("(not (Taken ?o ?p))", "")
+    text = (PKG / "pick_domain.pddl").read_text().replace("(not (Released ?o))", "")
+    text = text.replace("(not (Taken ?p))", "")
     (tmp_path / "loops.pddl").write_text(text)
     d = load_domain(tmp_path / "loops.pddl")
     s = load_streams(PKG / "pick_stream.pddl", d)
@@ -257,3 +257,18 @@ def test_a_translator_that_cannot_load_falls_back_to_its_script(cache_home, monk
     assert kstar.top_k(dom, prob, 3, heuristic=h).plans == \
         kstar.top_k_subprocess(dom, prob, 3, heuristic=h).plans
     assert calls
+
+
+@pytest.mark.parametrize("name", ["pick_domain.pddl", "stack_domain.pddl", "kitchen_domain.pddl"])
+def test_the_robot_domains_universal_deletes_range_over_one_variable(name):
+    # FD's translator grounds a universal effect over every tuple of objects: with two
+    # variables a tower of 5 boxes (150 objects) spent 5.6 of 5.9 s translating, 0.4 s with one.
+    from treetamp.lang.ast import ForallEffect, subeffects
+    from treetamp.tasks import get_task
+    from treetamp.tasks.robot import base_files, stack_files, task_files
+    domain = {"pick_domain.pddl": lambda: base_files()[0],
+              "stack_domain.pddl": lambda: stack_files()[0],
+              "kitchen_domain.pddl": lambda: task_files(get_task("kitchen"), stacks=True)[0]}[name]()
+    foralls = [e for a in domain.actions for e in subeffects(a.effects)
+               if isinstance(e, ForallEffect)]
+    assert foralls and all(len(e.params) == 1 for e in foralls)

@@ -11,7 +11,7 @@
     (BaseConf ?q) (AtBase ?q) (Reach ?o ?p ?g ?q)
     (BaseMotion ?q1 ?t ?q2)
     (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t)
-    (HandEmpty) (AtGrasp ?o ?g) (Holding ?o) (CanMove) (On ?o ?s) (Released ?o ?p) (Taken ?o ?p))
+    (HandEmpty) (AtGrasp ?o ?g) (Holding ?o) (CanMove) (On ?o ?s) (Released ?o) (Taken ?p))
   (:functions (Dist ?q1 ?q2) (ManipCost))
 
   ; A box is on a surface (a table or a region) when it stands at a pose supported there.
@@ -26,10 +26,10 @@
 
   (:action pick
     :parameters (?o ?p ?g ?q ?a ?t)
-    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o ?p))
+    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o))
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
     :effect (and (AtGrasp ?o ?g) (Holding ?o) (CanMove) (not (AtPose ?o ?p)) (not (HandEmpty))
-                 (Taken ?o ?p) (forall (?o2 ?p2) (not (Released ?o2 ?p2)))
+                 (Taken ?p) (forall (?o2) (not (Released ?o2)))
                  (increase (total-cost) (ManipCost))))
 
   ; Only sampled placements (and a box's initial pose when a goal wants it back there).
@@ -40,10 +40,10 @@
   ; cleaned in a sink is picked up again from there.
   (:action place
     :parameters (?o ?p ?g ?q ?a ?t)
-    :precondition (and (AtGrasp ?o ?g) (PlacePose ?o ?p) (AtBase ?q) (not (Taken ?o ?p))
+    :precondition (and (AtGrasp ?o ?g) (PlacePose ?o ?p) (AtBase ?q) (not (Taken ?p))
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
-    :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (Released ?o ?p) (not (AtGrasp ?o ?g)) (not (Holding ?o))
-                 (forall (?o2 ?p2) (not (Taken ?o2 ?p2)))
+    :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (Released ?o) (not (AtGrasp ?o ?g)) (not (Holding ?o))
+                 (forall (?p2) (not (Taken ?p2)))
                  (increase (total-cost) (ManipCost))))
 
 )

@@ -10,30 +10,30 @@
 
   (:action pick
     :parameters (?o ?p ?g ?q ?a ?t)
-    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o ?p))
+    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o))
                        (Clear ?o) (not (Stacked ?o))
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
     :effect (and (AtGrasp ?o ?g) (Holding ?o) (CanMove) (not (AtPose ?o ?p)) (not (HandEmpty))
-                 (Taken ?o ?p) (forall (?o2 ?p2) (not (Released ?o2 ?p2)))
+                 (Taken ?p) (forall (?o2) (not (Released ?o2)))
                  (increase (total-cost) (ManipCost))))
 
   (:action unstack
     :parameters (?o ?p ?s ?g ?q ?a ?t)
-    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o ?p))
+    :precondition (and (AtPose ?o ?p) (HandEmpty) (AtBase ?q) (not (Released ?o))
                        (Clear ?o) (Stacked ?o) (StackPose ?o ?p ?s)
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
     :effect (and (AtGrasp ?o ?g) (Holding ?o) (CanMove) (not (AtPose ?o ?p)) (not (HandEmpty))
                  (not (Stacked ?o)) (Clear ?s) (not (OnBox ?o ?s))
-                 (Taken ?o ?p) (forall (?o2 ?p2) (not (Released ?o2 ?p2)))
+                 (Taken ?p) (forall (?o2) (not (Released ?o2)))
                  (increase (total-cost) (ManipCost))))
 
   (:action stack
     :parameters (?o ?p ?s ?g ?q ?a ?t)
     :precondition (and (AtGrasp ?o ?g) (StackPose ?o ?p ?s) (Clear ?s) (AtBase ?q)
-                       (not (Taken ?o ?p)) (not (= ?o ?s))
+                       (not (Taken ?p)) (not (= ?o ?s))
                        (Kin ?o ?p ?g ?q ?a) (ArmMotion ?q ?a ?t))
-    :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (Released ?o ?p) (not (AtGrasp ?o ?g))
+    :effect (and (AtPose ?o ?p) (HandEmpty) (CanMove) (Released ?o) (not (AtGrasp ?o ?g))
                  (not (Holding ?o)) (Stacked ?o) (not (Clear ?s)) (OnBox ?o ?s)
-                 (forall (?o2 ?p2) (not (Taken ?o2 ?p2)))
+                 (forall (?p2) (not (Taken ?p2)))
                  (increase (total-cost) (ManipCost))))
 )

@@ -306,7 +306,7 @@ def _collect(effects, subst, facts, objects, adds, dels) -> None:
 
 
 def is_forall_delete(e: ForallEffect) -> bool:
-    """An unconditional universal delete, such as `(forall (?o ?p) (not (Released ?o ?p)))`."""
+    """An unconditional universal delete, such as `(forall (?o) (not (Released ?o)))`."""
     return all(isinstance(x, Literal) and not x.positive for x in e.effects)
 
 

@@ -54,13 +54,12 @@ def _text(source: str | Path, what: str, task: Task) -> tuple[str, str]:
     return str(source), f"<task {task.name}: {what}>"
 
 
-# The shuffle guards (data/pick_domain.pddl): `place` adds (Released BOX POSE), which the
-# next pick of that box there refuses, and `pick` adds (Taken BOX POSE), which setting it
-# down there refuses, so K* does not fill its answers with loops that only shuffle a box.
+# The shuffle guards (data/pick_domain.pddl): `place` adds (Released BOX), which the next
+# pick of that box refuses, and `pick` adds (Taken POSE), which setting the box down there
+# refuses, so K* does not fill its answers with loops that only shuffle a box.
 # An action a task adds may be why a box is wanted again (cleaned in the sink, now to the
 # stove), so it clears both when merged.
-_CLEAR_GUARDS = tuple(ForallEffect((Param("?guard-o"), Param("?guard-p")),
-                                   (Literal(Atom(g, ("?guard-o", "?guard-p")), False),))
+_CLEAR_GUARDS = tuple(ForallEffect((Param("?guard"),), (Literal(Atom(g, ("?guard",)), False),))
                       for g in ("released", "taken"))
 
 
