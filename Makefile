@@ -34,9 +34,9 @@ bench-rearrange: $(STAMP)
 
 # The field's standard problem types (issue 22) at their largest sizes, the protocol of
 # Khodeir et al. 2023: 100 instances per type, 90 s each, both policies, 1 run per instance
-# (1000 trials: many hours on 2 cores). The scenes are written once into
+# (1200 trials: many hours on 2 cores). The scenes are written once into
 # bench/standard/scenes/TYPESIZE/ (seed 0); a rerun or --resume reuses those files.
-STANDARD := sorting:20 clutter:18 distractors:50 nonmonotonic:4 kitchen:4
+STANDARD := stacking:7 sorting:20 clutter:18 distractors:50 nonmonotonic:4 kitchen:4
 bench-standard: $(STAMP)
 	for fs in $(STANDARD); do f=$${fs%%:*}; n=$${fs##*:}; d=bench/standard/scenes/$$f$$n; \
 		test -d $$d || $(BIN)/treetamp generate $$f --size $$n --count 100 --seed 0 --out $$d || exit 1; done

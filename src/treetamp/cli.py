@@ -265,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="boxes to handle, for the families that take it (kitchen: 1-4, "
                         "packing: 1-9, sorting: 2-20 boxes, clutter: 3-18 objects (a multiple "
                         "of 3), distractors: 1-50 boxes besides 3 targets, nonmonotonic: 1-4 "
-                        "pairs)")
+                        "pairs, stacking: 2-7 boxes in the tower)")
     p.add_argument("--count", type=cli_args.positive_int, default=20)
     p.add_argument("--seed", type=cli_args.seed, default=0)
     p.add_argument("--out", required=True, type=cli_args.out_dir)

@@ -11,6 +11,7 @@ from treetamp.lang.ast import (And, Atom, Axiom, Domain, Exists, Forall, Formula
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
 from treetamp.skeleton.instantiate import SMALL, condition_on_fluents, instantiate, optimistic_problem
 from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, PlannerError, PlannerTimeout, top_k
+from treetamp.skeleton.plaingoal import plain_goal
 from treetamp.skeleton.plans import Rejected, SkeletonBuilder
 from treetamp.skeleton.types import Skeleton
 
@@ -47,10 +48,14 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     # Axioms nothing needs are dropped for the planner and the replay alike: deriving an
     # unused (On ?o ?s) in every replayed state was a third of a pick problem's skeleton time.
     replayed = used_axioms(domain, problem.goal)
-    planned = used_axioms(bound_foralls(domain, streams), problem.goal)
     report = SkeletonReport([], instances=len(opt.instances), levels=opt.levels)
     oproblem = optimistic_problem(problem, opt)
-    _ask_space(report, guard_goal(planned, oproblem), SkeletonBuilder(replayed, streams, problem, opt),
+    # The planner's goal: derived atoms the optimistic facts pin down become plain facts, so
+    # the axioms can go and LM-cut plans (skeleton/plaingoal.py).
+    bound = bound_foralls(domain, streams)
+    pproblem = plain_goal(bound, oproblem)
+    planned = used_axioms(bound, pproblem.goal)
+    _ask_space(report, guard_goal(planned, pproblem), SkeletonBuilder(replayed, streams, problem, opt),
                constants, k, max_ask, timeout_s, start)
     tests = goal_tests(replayed, streams, problem.goal)
     if report.planner_exhausted and len(report.skeletons) < k and tests:
@@ -64,6 +69,7 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
         strict = list(report.skeletons)
         builder = SkeletonBuilder(relaxed, streams, problem, opt, early_goal=goal, early_facts=facts)
         builder.seen = {tuple(map(str, sk.operators)) for sk in strict}
+        planned = used_axioms(bound, problem.goal)
         guarded = guard_goal(replace(planned, axioms=planned.axioms + axioms,
                                      predicates={**planned.predicates, **arities}),
                              replace(oproblem, init=oproblem.init + tuple(Atom(f[0], f[1:]) for f in facts)),
@@ -286,9 +292,18 @@ def guard_goal(domain: Domain, problem: Problem, guard: Formula | None = None
         # Fast Downward's translator refuses negative goals next to axioms; the derived atom
         # is the goal it plans for (the builder checks plans against the real goal).
         problem = replace(problem, goal=head)
+    elif isinstance(problem.goal, And) and len(problem.goal.parts) > GUARD_MAX_PARTS:
+        # A plain goal of many facts: (not GOAL) is split into one copy of every operator per
+        # fact (20 for sorting 20 boxes: 14 s of translation, against 1.5 s without). A plan
+        # that reaches the goal and goes on costs more than its prefix, so K* answers it only
+        # after the cheaper ones, and the builder rejects it ("early-goal"); no guard then.
+        return replace(domain, constants=constants), replace(problem, objects=objects)
     actions = tuple(replace(a, precondition=And((a.precondition, guard))) for a in domain.actions)
     return (replace(domain, constants=constants, actions=actions, axioms=axioms, predicates=predicates),
             replace(problem, objects=objects))
+
+
+GUARD_MAX_PARTS = 8
 
 
 GOAL_PREDICATE = "treetamp-goal-reached"
