@@ -15,6 +15,8 @@ overlap, the watch on the global generators (engine/globalrng.py).
 """
 from __future__ import annotations
 
+import copy
+from dataclasses import replace
 from typing import Any, Mapping
 
 from treetamp.engine.budget import Budget, Overrun, StreamTimeout
@@ -92,6 +94,12 @@ class StreamMapRunner:
             return False
         kind = self.p.stream_map.get(step.stream)
         return kind is not None and not kind.fluents
+
+    def reads(self, step: Step) -> frozenset:
+        """The predicates of the fluent facts `step` receives (its stream's `:fluents`)."""
+        if not isinstance(step, StreamStep):
+            return frozenset()
+        return frozenset(self.p.streams.stream(step.stream).fluents)
 
     def decision(self, step: Step) -> Decision | None:
         if isinstance(step, StreamStep) and not step.negated:
@@ -298,14 +306,49 @@ class StreamMapRunner:
                 draws.done, draws.failure = True, _why(exc)
                 break
             if isinstance(item, list):
-                draws.got.extend(item if item else [None])
+                draws.got.extend([self._snapshot(x) for x in item] if item else [None])
             else:
-                draws.got.append(item)
+                draws.got.append(self._snapshot(item))
         if index >= len(draws.got):
             reason, detail = draws.failure or ("exhausted", "")
             return Outcome(False, failure=Failure(step.stream, reason, tuple(step.inputs), detail),
                            deterministic=True, exhausted=True)
-        return self._bound(step, draws.got[index], values)
+        out = self._bound(step, draws.got[index], values)
+        if draws.done and index == len(draws.got) - 1:
+            # The last draw of a generator known to have stopped (the same inputs drawn out
+            # at another node): the node asks for no later one, which could only fail.
+            out = replace(out, exhausted=True)
+        return out
+
+    def _snapshot(self, item):
+        """A generator's draw with its new unhashable values copied as they are now.
+
+        Unhashable values are objects by identity, and a generator may yield the same
+        container again and again, changed in place between yields (PDDLStream's rmmp:
+        `mode2[block] = ...; yield (mode2,)` in a loop). Kept as it is, every draw is the
+        same object, so every call downstream hits the first draw's memo and the generator
+        gives one value however often it is drawn; and the values already drawn change under
+        the results computed from them. A shallow copy at the draw keeps each draw the value
+        it was when yielded. Values the problem already knows (initial objects, other steps'
+        outputs) keep their identity: the copy is only of what is new."""
+        if isinstance(item, tuple):
+            return tuple(self._fresh_copy(x) for x in item)
+        return self._fresh_copy(item)
+
+    def _fresh_copy(self, value):
+        if value is None or isinstance(value, Failed):
+            return value
+        try:
+            hash(value)
+            return value
+        except TypeError:
+            pass
+        if self.table.known(value) is not None:
+            return value
+        try:
+            return copy.copy(value)
+        except Exception:  # noqa: BLE001 - an object that cannot be copied keeps its identity
+            return value
 
     def _bound(self, step: StreamStep, answer, values, deterministic: bool = False) -> Outcome:
         """A stream's answer (checked against its declared outputs) as an Outcome."""

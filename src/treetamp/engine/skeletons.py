@@ -23,7 +23,7 @@ from collections import Counter
 from dataclasses import dataclass
 from treetamp.engine.targeted import question, rename
 from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
-from treetamp.skeleton.instantiate import condition_on_fluents, instantiate
+from treetamp.skeleton.instantiate import SMALL, condition_on_fluents, instantiate
 from treetamp.skeleton.kstar import PlannerTimeout
 from treetamp.skeleton.types import Skeleton
 
@@ -90,6 +90,9 @@ class SkeletonSource:
         (a cached answer is still served with no time left: it costs nothing)."""
         if self.budget_ended:               # K* ran out of it once: no more questions
             return SkeletonReport([])
+        if self._too_late():
+            self.budget_ended = self._done = True
+            return SkeletonReport([])
         domain, streams = domain or self.problem.domain, streams or self.problem.streams
         try:
             rep = generate_skeletons(domain, streams, pddl, k=k, max_levels=self.max_levels,
@@ -100,6 +103,15 @@ class SkeletonSource:
             rep = SkeletonReport([], planner_calls=1)
         self.reports.append(rep)
         return rep
+
+    def _too_late(self) -> bool:
+        """A large problem (SMALL instances or more) with less time left than its last round
+        took: instantiating it again alone would overrun the budget (unfactored: a round begun
+        0.1 s before the deadline matched its layers for a second past it; instantiation looks
+        at the deadline only between batches). A small one is always asked: milliseconds, and
+        a cached answer is served with no time left."""
+        last = next((r for r in reversed(self.reports) if r.instances >= SMALL), None)
+        return last is not None and self.deadline - time.monotonic() < last.time_s
 
     def _new(self, skeletons) -> list[Skeleton]:
         """The skeletons not handed out before; those whose actions repeat an earlier one's

@@ -102,6 +102,8 @@ class BlameBook:
         self.new = False                  # an obstruction was confirmed since the last look
         self.forgotten = self.blame.forgotten
         self._seen: dict[tuple[int, Obstruction], set[int]] = {}
+        # (anchor, obstruction) -> the deepest level a failure that named it stood at
+        self._seen_level: dict[tuple[int, Obstruction], int] = {}
         self._watch: dict[Obstruction, _Watch] = {}
         self._plans: dict[int, _Plan] = {}
         self._tests: dict[Refutation, dict[int, set[int]]] = {}     # failures by anchor node
@@ -119,11 +121,12 @@ class BlameBook:
 
     # -- failures -----------------------------------------------------------------------
     def failed(self, step: Step, node: Any, child: Any, failure: Any, standing: frozenset | None,
-               movable: frozenset | None, pure: bool = False) -> None:
+               movable: frozenset | None, pure: bool = False, read: frozenset = frozenset()) -> None:
         """A step run at `node` failed (its terminal `child`): note what was in its way.
         `standing`: the initial fluent facts that still held there (None: the runner cannot
         say; the step's real inputs and culprits are then blamed as objects, as before).
-        `pure`: the step's answer depends on its inputs alone (a test that may be refuted)."""
+        `pure`: the step's answer depends on its inputs alone (a test that may be refuted).
+        `read`: the standing facts the step was given as its fluents (a stream's `:fluents`)."""
         skeleton = node.branch.skeleton
         culprits = tuple(getattr(failure, "culprits", ()) or ())
         if standing is None:
@@ -144,14 +147,18 @@ class BlameBook:
         before, own = plan.before(step)
         real = {n for n in _inputs(step) if not is_placeholder(n)}
         named = set(culprits)
+        anchor, below = plan.anchor(step, node, child)
+        # A step that depends on no decision and names no culprit: its inputs are fixed, so
+        # only the fluent facts it was given can change its answer (PDDLStream's fluent
+        # example: `sample-pickable b1` refuses while b2 is on the table). Those facts read.
+        fluent_read = read if anchor is None and not named else frozenset()
         found = []
         for f in standing:
             args = set(f[1:])
             if not args or args <= own:
                 continue
-            if args <= real or args & named:
+            if args <= real or args & named or f in fluent_read:
                 found.append(Obstruction(f, before, step.name, tuple(sorted(real - args))))
-        anchor, below = plan.anchor(step, node, child)
         discrete = anchor is not None and anchor.segment.decision.kind == "discrete"
         for ob in found:
             if ob in self.blame.obstructions:
@@ -163,6 +170,8 @@ class BlameBook:
             else:
                 seen = self._seen.setdefault((anchor.id, ob), set())
                 seen.add(below.id)
+                key = (anchor.id, ob)
+                self._seen_level[key] = max(self._seen_level.get(key, node.level), node.level)
                 if not discrete and len(seen) >= CONFIRM_MIN and \
                         len(seen) >= CONFIRM_SHARE * len(anchor.children):
                     self._confirm(ob)
@@ -180,9 +189,14 @@ class BlameBook:
                  and ob not in self.forgotten]
         if not named:
             return
+        # Past the step that named it, not past this failure's: the last choice may fail
+        # earlier (a side the box's shape rules out fails at the decision itself), and the
+        # choices that failed on the named step then stand one level deeper than it.
+        level = max([level] + [self._seen_level.get((anchor.id, ob), level) for ob in named])
         if any(n.level > level for n in anchor.walk()):
             for ob in named:
                 del self._seen[(anchor.id, ob)]          # a choice got through: never confirmed
+                self._seen_level.pop((anchor.id, ob), None)
             return
         for ob in named:
             self._confirm(ob)

@@ -78,6 +78,7 @@ class Expander:
         self._standing = getattr(runner, "standing", None)
         self._movable = getattr(runner, "movable", None)
         self._pure = getattr(runner, "pure", None)
+        self._reads = getattr(runner, "reads", None)
 
     @property
     def blame(self) -> Blame:
@@ -161,14 +162,29 @@ class Expander:
                                       decision=choice, step=str(step), failure=failure,
                                       reward=r, value=r, alive=False)
                 if guided:
-                    self.book.failed(step, node, terminal, failure, self._standing_at(state),
-                                     self._movable, self._pure is not None and self._pure(step))
+                    standing = self._standing_at(state)
+                    self.book.failed(step, node, terminal, failure, standing, self._movable,
+                                     self._pure is not None and self._pure(step),
+                                     self._read(step, standing))
                 return terminal
             bindings.update(outcome.outputs)
+            if outcome.exhausted and seg.kind == "decision" and step is seg.steps[0]:
+                node.exhausted = True          # the generator's last draw: no later one
             if outcome.state is not None:  # None: the step left the world as it was
                 state = outcome.state
         self._attempt_done(node, seg, repeatable)
         return self._advance(node, node.level + 1, bindings, state, cost, choice)
+
+    def _read(self, step: Step, standing: frozenset | None) -> frozenset:
+        """The standing facts `step` was given as its fluents, if the runner can say (its
+        `reads(step)`: the predicates of the fluent facts a step receives)."""
+        if standing is None or self._reads is None:
+            return frozenset()
+        try:
+            wanted = self._reads(step)
+        except Exception:  # noqa: BLE001 - blame is advice
+            return frozenset()
+        return frozenset(f for f in standing if f[0] in wanted) if wanted else frozenset()
 
     def _standing_at(self, state: Any) -> frozenset | None:
         """The initial fluent facts still true at `state`, if the runner can say (its

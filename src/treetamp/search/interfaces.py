@@ -67,8 +67,8 @@ class Outcome:
     motion_cost: float = 0.0
     failure: Failure | None = None
     deterministic: bool = False
-    # A failed draw at a decision that can give nothing more (a generator that stopped): the
-    # node makes no more children.
+    # A draw at a decision that can give nothing more (a generator that stopped): the node
+    # makes no more children. On a failed draw, or on a successful one known to be the last.
     exhausted: bool = False
 
 

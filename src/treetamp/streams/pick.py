@@ -71,12 +71,22 @@ class PickStreams:
 
     def object_matrix(self, obj: str, pose=None) -> np.ndarray:
         """Where the box is for this stream: at a Placement while it is carried there, else
-        where it stands now (at this node of the plan: earlier moves included)."""
+        where it stands now (at this node of the plan: earlier moves included). Carried to
+        its initial pose `p-BOX` (a goal (AtPose BOX p-BOX) puts it back), the box goes
+        where the scene put it."""
+        if self.placing(obj) and isinstance(pose, str) and pose == initial_pose_name(obj):
+            pose = self.initial_placement(obj)
         if isinstance(pose, Placement) and self.placing(obj):
             m = base_matrix((pose.x, pose.y, pose.yaw))
             m[2, 3] = pose.z
             return m
         return self.world.object_matrix(obj)
+
+    def initial_placement(self, obj: str) -> Placement:
+        """The box's pose in the scene file (the World's, centre height included)."""
+        b = self.world.spec.box(obj)
+        return Placement(obj, b.on, b.pose[0], b.pose[1], self.world.spec.bottom(b) + b.size[2] / 2,
+                         b.pose[2])
 
     def grasp_matrix(self, obj: str, grasp: Grasp, pose=None) -> np.ndarray:
         """World pose of the tool point at the grasp (of the box at `pose`, see object_matrix)."""

@@ -100,3 +100,11 @@ def stack_stream_map(streams) -> dict[str, Any]:
     """The stack extension's stream (data/stack_stream.pddl): a box onto another's top."""
     return {"sample-stack-pose": Sampler(lambda o, below, seed: streams.stack_placement(o, below, seed),
                                          dim=1)}
+
+
+def putback_stream_map(streams) -> dict[str, Any]:
+    """The put-back extension's streams (data/putback_stream.pddl): the robot's IK and arm
+    motion, as instances of their own for setting a box down."""
+    base = pick_stream_map(streams)
+    return {"inverse-kinematics-place": base["inverse-kinematics"],
+            "move-holding-arm": base["move-free-arm"]}

@@ -22,7 +22,7 @@ def check_goal(spec, task: Task) -> None:
     (unknown predicate, wrong arity), names an unknown object, or contradicts another."""
     from treetamp.world.goals import goal_problems
 
-    domain, streams = R.task_files(task, R.has_stacks(spec))
+    domain, streams = R.scene_files(task, spec)
     predicates = {p: len(ps) for p, ps in domain.predicates.items()}
     problems = goal_problems(spec, predicates)
     if problems:
@@ -63,7 +63,7 @@ def robot_problem(spec, task: Task, robot: "R.Robot") -> RobotProblem:
     from treetamp.engine.problem import problem_from_pddl
 
     check_goal(spec, task)
-    domain, sfile = R.task_files(task, R.has_stacks(spec))
+    domain, sfile = R.scene_files(task, spec)
     extra = task_facts(spec, task)
     tiers = [R.placements(spec, False), R.placements(spec, True)]
     extra_placeable = _placeable_facts(extra)

@@ -70,14 +70,37 @@ def has_stacks(spec) -> bool:
         f[0] == "on" and f[2] in boxes for f in parse_goal(spec.goal))
 
 
+def has_putback(spec) -> bool:
+    """A goal (AtPose B p-B): the put-back extension is needed."""
+    return any(f[0] == "atpose" for f in parse_goal(spec.goal))
+
+
 @functools.lru_cache(maxsize=1)
 def stack_files() -> tuple[Domain, StreamFile]:
     """The robot's files with the stack extension (data/stack_*.pddl) merged in."""
-    domain, streams = base_files()
-    domain = parse_domain((DATA / "stack_domain.pddl").read_text(), str(DATA / "stack_domain.pddl"),
+    return _extended(base_files(), "stack")
+
+
+def _extended(files: tuple[Domain, StreamFile], name: str) -> tuple[Domain, StreamFile]:
+    """`files` with the extension data/NAME_domain.pddl and NAME_stream.pddl merged in."""
+    domain, streams = files
+    domain = parse_domain((DATA / f"{name}_domain.pddl").read_text(), str(DATA / f"{name}_domain.pddl"),
                           base=domain)
-    extra = load_streams(DATA / "stack_stream.pddl", domain)
+    extra = load_streams(DATA / f"{name}_stream.pddl", domain)
     return domain, _joined(streams, extra, extra.file)
+
+
+@functools.lru_cache(maxsize=4)
+def extension_files(stacks: bool, putback: bool) -> tuple[Domain, StreamFile]:
+    """The robot's files with the extensions a scene needs: stacks (data/stack_*.pddl) and
+    put-back (data/putback_*.pddl: placing by its own IK and arm-motion facts)."""
+    files = stack_files() if stacks else base_files()
+    return _extended(files, "putback") if putback else files
+
+
+def scene_files(task: Task, spec) -> tuple[Domain, StreamFile]:
+    """task_files with the extensions `spec` needs."""
+    return task_files(task, has_stacks(spec), has_putback(spec))
 
 
 def _joined(streams: StreamFile, extra: StreamFile, file: str) -> StreamFile:
@@ -87,11 +110,11 @@ def _joined(streams: StreamFile, extra: StreamFile, file: str) -> StreamFile:
 
 
 @functools.lru_cache(maxsize=32)
-def task_files(task: Task, stacks: bool = False) -> tuple[Domain, StreamFile]:
-    """The robot's domain and streams (with the stack extension when `stacks`) with the
-    task's merged in; InputError (file:line:col) for bad PDDL or an action the task does
-    not say how to replay."""
-    domain, streams = stack_files() if stacks else base_files()
+def task_files(task: Task, stacks: bool = False, putback: bool = False) -> tuple[Domain, StreamFile]:
+    """The robot's domain and streams (with the stack extension when `stacks`, the put-back
+    one when `putback`) with the task's merged in; InputError (file:line:col) for bad PDDL
+    or an action the task does not say how to replay."""
+    domain, streams = extension_files(stacks, putback)
     if task.domain is not None:
         text, file = _text(task.domain, "domain", task)
         domain = parse_domain(text, file, base=domain)
@@ -204,6 +227,10 @@ def stream_map(robot: Robot, task: Task) -> dict[str, Any]:
         from treetamp.streams.pick_map import stack_stream_map
 
         out.update(stack_stream_map(robot.streams))
+    if has_putback(robot.spec):
+        from treetamp.streams.pick_map import putback_stream_map
+
+        out.update(putback_stream_map(robot.streams))
     if task.stream_map is not None:
         out.update(task.stream_map(robot))
     return out
