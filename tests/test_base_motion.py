@@ -274,3 +274,24 @@ def test_an_end_within_the_pad_of_a_table_is_still_planned_in_the_plane():
         assert path is not None and len(path) > 2
     finally:
         w.close()
+
+
+def test_the_simulator_checks_only_what_the_plane_cannot_vouch_for():
+    spec = generate_scenes("open", 1, 6)[0]
+    w = World(spec)
+    try:
+        t = spec.tables[0]
+        hx = t.size[0] / 2
+        calls = []
+        sim = lambda c: calls.append(1) or w.collision.check(tuple(c), w.arm, self_check=False) is None  # noqa: E731
+        a = np.array([t.center[0] - hx - 0.6, t.center[1], 0.0])
+        b = np.array([t.center[0] + hx + 0.6, t.center[1], 1.0])
+        path = F.plan_base_path(w, a, b, w.arm, sim, base_diff, BASE_RES)
+        assert path is not None and len(path) > 2 and not calls     # round the table, in the plane
+        for u, v in zip(path, path[1:]):                              # and PyBullet agrees
+            for q in interpolate(u, v, base_diff, BASE_RES):
+                assert w.collision.check(tuple(q), w.arm, self_check=False) is None
+        near = np.array([t.center[0] - hx - 0.25 - 0.0035, t.center[1], 0.0])   # inside the pad
+        assert F.plan_base_path(w, near, b, w.arm, sim, base_diff, BASE_RES) is not None and calls
+    finally:
+        w.close()

@@ -1,5 +1,6 @@
 """The floor as the driving base sees it: a World's solids as planar rectangles, the robot's
-outline at its current arm, and a planar base path checked once in the simulator.
+outline at its current arm, and a planar base path, checked once in the simulator where the
+plane cannot vouch for it.
 
 The rectangles are read from the World's current state (boxes where they are now, the
 held box left out: it rides with the hand). Every solid whose bottom is below the robot's
@@ -12,6 +13,7 @@ check decides either way.
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -95,5 +97,20 @@ def plan_base_path(world, a: np.ndarray, b: np.ndarray, arm, free: Callable[[np.
             return None
         path = [np.array(q) for q in found.waypoints]
         path[0], path[-1] = a, b
+    # Every point the replay checks clear in the plane with the whole pad: the outline holds
+    # every link and the held box (the tucked arm folds inside the square, below
+    # ROBOT_HEIGHT; another arm may rise above it, so then every solid counts), each solid
+    # is taken as infinitely tall, and the arm does not move while driving, so PyBullet
+    # could only agree (it did on all 231 queries measured when this planner came in). An
+    # end found free only within the pad (a shrunk outline) still goes to the simulator.
+    if foot == base and _clear_in_plane(path, rects if exact else floor_rects(world, math.inf),
+                                        foot, diff, resolution):
+        return path
     ok = all(edge_free(u, v, free, diff, resolution) for u, v in zip(path, path[1:]))
     return path if ok else None
+
+
+def _clear_in_plane(path, rects, foot: Footprint, diff, resolution) -> bool:
+    """Every densified point of the path (the replay's checks) clear of `rects` in the plane."""
+    pts = [path[0]] + [q for u, v in zip(path, path[1:]) for q in interpolate(u, v, diff, resolution)]
+    return bool((footprint_hits(np.array(pts), rects, foot) < 0).all())
