@@ -200,7 +200,15 @@ class SkeletonSource:
         them at once (two boxes in front of a third: K* would list "move both" only after
         every "move one" detour). A plain Counter of objects (no obstructions) stands for
         the initial fluent facts made only of blamed objects, each to be undone at some
-        point."""
+        point.
+
+        Where two or more obstructions stand in the way of one action (the two boxes that
+        each close all but one side of a target), the first question is "one of each
+        action's facts undone" (`any_of`): its cheapest plans move one box per target, where
+        "all at once" moves every blamed box and its size grows with each (clutter of 18: 12
+        boxes moved for 6 targets). The obstructions of such groups get no question of their
+        own (any_of's answers hold theirs), and "all at once" waits for the next call: on a
+        large problem every question is a K* call of seconds."""
         out: list[Skeleton] = []
         standing = getattr(blame, "obstructions", None)
         if standing is None:
@@ -208,23 +216,33 @@ class SkeletonSource:
                         if len(f) >= 2 and all(blame[a] >= 1 for a in f[1:])]
         obs = sorted(standing, key=lambda o: (o.fact, str(o.before)))
         obs = [o for o in obs if tuple(o.fact) in self.fluents]
+        groups = Counter(o.before for o in obs if o.before is not None)
+        every = frozenset((o.fact, o.before) for o in obs)
+        grouped = any(n >= 2 for n in groups.values())
+        front: list[Skeleton] = []
+        if grouped:
+            key = ("any",) + tuple(sorted(every, key=str))
+            if key not in self._asked:
+                self._asked.add(key)
+                front = self._undo(obs, any_of=True)
         for o in obs:
             key = frozenset({(o.fact, o.before)})
-            if key in self._asked:
+            if key in self._asked or (o.before is not None and groups[o.before] >= 2):
                 continue
             self._asked.add(key)
             out += self._undo((o,))
-        every = frozenset((o.fact, o.before) for o in obs)
-        if len(every) >= 2 and every not in self._asked:
+        if len(every) >= 2 and every not in self._asked and not (grouped and front):
             self._asked.add(every)
             out = self._undo(obs) + out
-        return out
+        return front + out
 
-    def _undo(self, obstructions) -> list[Skeleton]:
+    def _undo(self, obstructions, any_of: bool = False) -> list[Skeleton]:
         """The cheapest answers only: "move b away first". The dearer ones add detours (and
         pick up a third block at the end, as PDDLStream's 2-D blocked showed); the plain
         rounds list those in their turn."""
-        q = question(self.problem.domain, self.problem.streams, self.pddl, obstructions)
+        q = question(self.problem.domain, self.problem.streams, self.pddl, obstructions,
+                     any_of=any_of) if any_of else question(
+            self.problem.domain, self.problem.streams, self.pddl, obstructions)
         rep = self._ask(q.problem, TARGETED_K, TARGETED_MAX_ASK, domain=q.domain, streams=q.streams)
         front, _ = _cheapest([rename(sk, q.renames) for sk in rep.skeletons])
         return self._new(front)
@@ -283,16 +301,20 @@ class Tiers:
                     raise
                 self._advance()
 
-    def _advance(self) -> None:
-        self.waiting = False
-        self.active += 1
-        src = self.sources[self.active]
+    def _build(self, i: int):
+        src = self.sources[i]
         if not hasattr(src, "targeted"):             # a factory: build the tier now
-            src = self.sources[self.active] = src()
+            src = self.sources[i] = src()
         # One budget for all tiers: a tier opened late gets what is left, not a new budget.
         src.deadline = min(src.deadline, self.sources[0].deadline)
         # A skeleton a smaller tier handed out is not new.
         src._seen, src._actions = self.sources[0]._seen, self.sources[0]._actions
+        return src
+
+    def _advance(self) -> None:
+        self.waiting = False
+        self.active += 1
+        src = self._build(self.active)
         if self._refuted and hasattr(src, "refute"):
             self._front += src.refute(self._refuted)
         if self._blame and self.active == len(self.sources) - 1:
@@ -316,11 +338,19 @@ class Tiers:
             sk = next(self, None)
             return [sk] if sk is not None else []
         if self.active < len(self.sources) - 1:
-            return []
+            if not getattr(blame, "obstructions", None):
+                return []
+            # A confirmed obstruction (a fact in the way of a named action, search/blame.py):
+            # the last tier's targeted question is asked now, while the smaller tier goes on
+            # handing out its skeletons. Waiting for it to run dry cost clutter of 18 its
+            # budget: 6 targets give 720 orderings, 160 of them planned and opened, each
+            # failing at its first grasp, before the blockers could be moved.
+            return self._build(len(self.sources) - 1).targeted(blame)
         return self.sources[self.active].targeted(blame)
 
     def _built(self) -> list[SkeletonSource]:
-        return self.sources[:self.active + 1]
+        # The last tier may be built early (asked a targeted question before it is active).
+        return [s for i, s in enumerate(self.sources) if i <= self.active or hasattr(s, "targeted")]
 
     @property
     def reports(self) -> list[SkeletonReport]:

@@ -91,8 +91,13 @@ class _Constants:
         return self.params[obj].name
 
 
-def question(domain: Domain, streams: StreamFile | None, pddl: Problem, obstructions: Iterable) -> Question:
-    """The targeted question for `obstructions` (each with `.fact` and `.before`)."""
+def question(domain: Domain, streams: StreamFile | None, pddl: Problem, obstructions: Iterable,
+             any_of: bool = False) -> Question:
+    """The targeted question for `obstructions` (each with `.fact` and `.before`).
+
+    `any_of`: each action needs only one of its group's facts undone, not all (two boxes
+    that each close the target's every side but one: moving either opens a side), written
+    as exclusive copies "the j-th is the first one undone"."""
     obs = sorted(set(obstructions), key=lambda o: (o.fact, str(o.before)))
     # Without an action to come before, the fact must be undone by the end: `(not F)`, or,
     # where the goal itself says F (move it away and put it back), "undone at some point".
@@ -106,8 +111,11 @@ def question(domain: Domain, streams: StreamFile | None, pddl: Problem, obstruct
         arity = len(domain.predicates.get(p, ())) or max(len(f) - 1 for f in facts if f[0] == p)
         predicates[undone(p)] = _params(arity)
     # (its action, arity, the action as the planner sees it)
-    actions: list[tuple[str, int, Action]] = [
-        (a.name, len(a.params), replace(a, effects=_mark(a.effects, watched))) for a in domain.actions]
+    # (its action, arity, the action as the planner sees it, the subject a copy is bound to:
+    # its fixed (position, object) pairs, or None)
+    actions: list[tuple[str, int, Action, tuple | None]] = [
+        (a.name, len(a.params), replace(a, effects=_mark(a.effects, watched)), None)
+        for a in domain.actions]
     groups: dict = {}
     for o in obs:
         if o.before is not None:
@@ -122,39 +130,52 @@ def question(domain: Domain, streams: StreamFile | None, pddl: Problem, obstruct
         subject = f"treetamp-subject-{k}"
         predicates[subject] = _params(len(fixed))
         init.append(Atom(subject, tuple(obj for _, obj in fixed)))
-        split: list[tuple[str, int, Action]] = []
-        for orig, arity, a in actions:
+        split: list[tuple[str, int, Action, tuple | None]] = []
+        for orig, arity, a, bound in actions:
             if orig != name or any(i >= arity for i, _ in fixed) or any(
-                    isinstance(x, int) and x >= arity for _, xs in provenance for x in xs):
-                split.append((orig, arity, a))
+                    isinstance(x, int) and x >= arity for _, xs in provenance for x in xs) or (
+                    bound is not None and [i for i, _ in bound] == [i for i, _ in fixed]
+                    and bound != fixed):
+                # A copy bound to another subject at the same positions never applies to
+                # this one: splitting it again multiplied the copies per group (6 targets of
+                # clutter: 4^6 picks, and Fast Downward's translator ran past 90 s).
+                split.append((orig, arity, a, bound))
                 continue
             args = [p.name for p in a.params]
             conds = [Atom(made(st), tuple(args[x] if isinstance(x, int) else const(x) for x in xs))
                      for st, xs in provenance]
-            blocked = [Not(Atom(f[0], tuple(const(x) for x in f[1:]))) for f in dict.fromkeys(fs)]
+            held = [Atom(f[0], tuple(const(x) for x in f[1:])) for f in dict.fromkeys(fs)]
+            blocked = [Not(a) for a in held]
             makers |= {st for st, _ in provenance}
             subj = Atom(subject, tuple(args[i] for i, _ in fixed))
             # Exclusive copies, so no instance is planned twice: off the subject, on it but
-            # made elsewhere (one copy per condition that fails first), and the split-off one.
+            # made elsewhere (one copy per condition that fails first), and the split-off
+            # one(s): every fact undone, or (any_of) one copy per fact that is the first undone.
             copies = [(Not(subj),)]
             for i, c in enumerate(conds):
                 copies.append((subj,) + tuple(conds[:i]) + (Not(c),))
-            copies.append((subj,) + tuple(conds) + tuple(blocked))
+            if any_of and len(held) > 1:
+                for j in range(len(held)):
+                    copies.append((subj,) + tuple(conds) + tuple(held[:j]) + (blocked[j],))
+            else:
+                copies.append((subj,) + tuple(conds) + tuple(blocked))
+            first_after = len(copies) - (len(held) if any_of and len(held) > 1 else 1)
             for i, extra in enumerate(copies):
                 used = {x for e in extra for x in _names(e)}
                 cparams = tuple(p for p in const.params.values() if p.name in used)
                 cconds = tuple(c for c in const.conds if c.args[0] in used)
-                last = i == len(copies) - 1
+                last = i >= first_after
                 split.append((orig, arity, replace(
                     a, name=a.name if i == 0 else f"{a.name}@{'after' if last else 'other'}-{k}-{i}",
                     params=a.params + cparams,
-                    precondition=And((a.precondition,) + cconds + tuple(extra)))))
+                    precondition=And((a.precondition,) + cconds + tuple(extra))),
+                    bound if i == 0 else tuple(fixed)))
         actions = split
     goal = And((pddl.goal,) + tuple(ends) + tuple(Atom(undone(f[0]), tuple(f[1:])) for f in facts))
-    renames = {a.name: (orig, arity) for orig, arity, a in actions if a.name != orig}
+    renames = {a.name: (orig, arity) for orig, arity, a, _ in actions if a.name != orig}
     if makers and streams is not None:
         streams = _certify_made(streams, makers, predicates)
-    dom = replace(domain, predicates=predicates, actions=tuple(a for _, _, a in actions))
+    dom = replace(domain, predicates=predicates, actions=tuple(a for _, _, a, _ in actions))
     return Question(dom, streams, replace(pddl, init=tuple(init), goal=goal), renames)
 
 

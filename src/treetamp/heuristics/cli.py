@@ -17,7 +17,9 @@ from treetamp.errors import InputError
 
 def add_datagen_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("datagen", help="generate scenes and label them with the real streams")
-    p.add_argument("--families", nargs="+", default=["open", "blocked", "unreachable", "cluttered"])
+    p.add_argument("--families", nargs="+", default=["open", "blocked", "unreachable", "cluttered"],
+                   help="families to label: any of `treetamp generate`'s, 'stacked' (stacking scenes with "
+                        "their tower part built: boxes on boxes), or 'all' for every one of them")
     p.add_argument("--scenes", type=_positive, help="scenes per family (required unless --recheck-zeros)")
     p.add_argument("--seed", type=seed, help="scene seed: generate_scenes(family, N, seed) (required unless "
                    "--recheck-zeros)")
@@ -37,12 +39,15 @@ def add_datagen_parser(sub) -> argparse.ArgumentParser:
 
 
 def _datagen(args) -> int:
-    from treetamp.heuristics.datagen import datagen
-    from treetamp.world.generate import FAMILIES
+    from treetamp.heuristics.datagen import datagen, families
 
-    bad = [f for f in args.families if f not in FAMILIES]
+    known = families()
+    if "all" in args.families:
+        args.families = list(known)
+    bad = [f for f in args.families if f not in known]
     if bad:
-        raise InputError(f"unknown family {bad[0]!r} (one of {', '.join(FAMILIES)})", "<command line>")
+        raise InputError(f"unknown family {bad[0]!r} (one of {', '.join(known)}, or all)", "<command line>")
+    args.families = list(dict.fromkeys(args.families))       # once each, in the order given
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder", str(out))

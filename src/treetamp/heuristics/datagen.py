@@ -10,6 +10,7 @@ every finished scene, and a re-run with the same arguments skips them (resumes).
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing as mp
 import os
 import platform
@@ -33,11 +34,52 @@ def versions() -> dict[str, str]:
             "python": platform.python_version(), "features": str(F.FEATURE_VERSION), "labels": str(L.LABEL_VERSION)}
 
 
-def _job(args) -> tuple[str, int, int, float]:
-    family, seed, index, count, label_seed, out, n_dense, ik_tries = args
+# Families only datagen makes (not `treetamp generate`'s): scenes as they stand in the middle
+# of a plan, which no generated family starts in. "stacked": a stacking scene with its tower
+# built part of the way, 1 to n-1 levels by the scene's index (boxes on boxes, a box with
+# one on top, the top of a tower 5-20 cm above the table).
+DATAGEN_FAMILIES = ("stacked",)
+
+
+def families() -> tuple[str, ...]:
+    """Every family datagen can label: the generator's and DATAGEN_FAMILIES."""
+    from treetamp.world.generate import FAMILIES
+
+    return tuple(FAMILIES) + DATAGEN_FAMILIES
+
+
+def scenes_of(family: str, count: int, seed: int) -> list:
+    """generate_scenes(family, count, seed), or a DATAGEN_FAMILIES family's scenes (the same
+    contract: deterministic, prefix-stable in the count)."""
     from treetamp.world.generate import generate_scenes
 
-    spec = generate_scenes(family, count, seed)[index]
+    if family == "stacked":
+        return [_tower_built(s, i, seed) for i, s in enumerate(generate_scenes("stacking", count, seed))]
+    return generate_scenes(family, count, seed)
+
+
+def _tower_built(spec, index: int, seed: int):
+    """The stacking scene with the goal's tower (box0 on box1 on ... on box{n-1}) built from
+    the bottom, `1 + index % (n-1)` boxes set on it, each a quarter turn off the box below
+    (by the index: the 5 cm boxes fit on each other at any quarter turn)."""
+    from dataclasses import replace
+
+    from treetamp.world.scenario import Box
+
+    boxes = list(spec.boxes)
+    n = len(boxes)
+    levels = 1 + index % (n - 1)
+    for k in range(n - 2, n - 2 - levels, -1):
+        below = boxes[k + 1]
+        turn = (index + k) % 4
+        yaw = math.remainder(below.pose[2] + turn * math.pi / 2, 2 * math.pi)
+        boxes[k] = Box(boxes[k].name, below.name, (below.pose[0], below.pose[1], round(yaw, 6)), boxes[k].size)
+    return replace(spec, name=f"stacked-{seed}-{index:03d}", family="stacked", boxes=tuple(boxes))
+
+
+def _job(args) -> tuple[str, int, int, float]:
+    family, seed, index, count, label_seed, out, n_dense, ik_tries = args
+    spec = scenes_of(family, count, seed)[index]
     t0 = time.perf_counter()
     lab = L.label_scene(spec, label_seed, dense=L.DENSE_SWEEP[:n_dense], dense_ik_tries=ik_tries)
     arrays = lab.arrays()
@@ -62,7 +104,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     for tmp in (out / "shards").glob("*.tmp.npz"):
         tmp.unlink()
     manifest = {"format": "treetamp-heuristics-dataset/1", "families": list(families), "scenes_per_family": scenes,
-                "scene_seed": seed, "label_seed": label_seed, "generator": "treetamp.world.generate.generate_scenes"
+                "scene_seed": seed, "label_seed": label_seed, "generator": "treetamp.heuristics.datagen.scenes_of"
                 "(family, scenes, scene_seed)", "random_bases": L.RANDOM_BASES, "sweep_bases": len(L.SWEEP),
                 "dense_sweep_bases": n_dense, "dense_ik_tries": dense_ik_tries,
                 "image": {"res": F.RES, "fine_window_m": F.FINE_WINDOW, "coarse_window_m": F.COARSE_WINDOW},
@@ -149,8 +191,6 @@ def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.nd
 
 def specs_of(files) -> dict[str, object]:
     """{shard path: the regenerated scene} (generate_scenes is prefix-stable in the count)."""
-    from treetamp.world.generate import generate_scenes
-
     keys = {}
     for f in files:
         with np.load(f) as z:
@@ -158,7 +198,7 @@ def specs_of(files) -> dict[str, object]:
     need: dict[tuple[str, int], int] = {}
     for fam, seed, index in keys.values():
         need[(fam, seed)] = max(need.get((fam, seed), 0), index + 1)
-    made = {k: generate_scenes(k[0], n, k[1]) for k, n in need.items()}
+    made = {k: scenes_of(k[0], n, k[1]) for k, n in need.items()}
     return {f: made[(fam, seed)][index] for f, (fam, seed, index) in keys.items()}
 
 
@@ -243,7 +283,6 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     only = args[4] if len(args) > 4 else None     # (target, direction) pairs to check, or all
     proposals = args[5] if len(args) > 5 else {}
     from treetamp.streams.pick import PickStreams
-    from treetamp.world.generate import generate_scenes
     from treetamp.world.sim import World
     from treetamp.world.types import DIRECTIONS
 
@@ -252,7 +291,7 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
         arrays = {k: z[k] for k in z.files}
     fam, seed, index = str(arrays["family"]), int(arrays["scene_seed"]), int(arrays["scene_index"])
     label_seed = int(arrays["label_seed"])
-    spec = generate_scenes(fam, index + 1, seed)[index]
+    spec = scenes_of(fam, index + 1, seed)[index]
     assert spec.name == str(arrays["scene"]), (spec.name, arrays["scene"])
     direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
     todo = [(t, d) for t in range(direction.shape[0]) for d in range(5)

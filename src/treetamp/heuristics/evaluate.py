@@ -1,6 +1,6 @@
 """`treetamp eval-model`: label scenes with the simulator and score the shipped networks on them.
 
-SCENES is a family name (scenes from generate_scenes(FAMILY, --count, --seed)), a folder of
+SCENES is a family name (scenes from datagen.scenes_of(FAMILY, --count, --seed)), a folder of
 scenario files, one scenario file, or a dataset folder written by `treetamp datagen`
 (already labelled: read, not re-labelled). Base metrics use the uniform base samples only
 (the sweep that certifies a 0 direction label is left out: it is not what a policy samples).
@@ -19,11 +19,12 @@ from treetamp.heuristics.nn import Models, base_inputs
 
 
 def hand_fits(reason: np.ndarray) -> np.ndarray:
-    """(T, 5) whether sample-grasp found a grasp (the hand probe is part of every label: a
-    label's reason is "geometry" or "grasp" exactly when it did not)."""
+    """(T, 5) whether sample-grasp found a grasp on a box free to be picked (the hand probe
+    is part of every label: a label's reason is "geometry" or "grasp" exactly when it did
+    not; "covered" when a box stands on the target, which the planner never picks)."""
     from treetamp.heuristics.labels import REASONS
 
-    return ~np.isin(reason, [REASONS.index("geometry"), REASONS.index("grasp")])
+    return ~np.isin(reason, [REASONS.index("geometry"), REASONS.index("grasp"), REASONS.index("covered")])
 
 
 def predict(models: Models, data) -> tuple[np.ndarray, np.ndarray]:
@@ -59,7 +60,9 @@ def score(models: Models, data) -> dict:
             m = fams == f
             mb = (bfam == f) & uni
             per[f] = {"grasp_direction": binary_metrics(data["direction"][m].reshape(-1), pd[m].reshape(-1)),
-                      "base_position": binary_metrics(data["base_label"][mb], pb[mb])}
+                      "grasp_direction_predicted": binary_metrics(data["direction"][m][open_[m]], pd[m][open_[m]]),
+                      "base_position": binary_metrics(data["base_label"][mb], pb[mb]),
+                      "targets": int(m.sum()), "scenes": len(set(data["target_scene"][m]))}
         out["per_family"] = per
     return out
 
@@ -78,6 +81,7 @@ def label_specs(specs, label_seed: int = 0, progress: bool = True) -> dict:
         n = len(lab["targets"])
         lab["base_target"] = lab["base_target"] + offset
         lab["target_family"] = np.full(n, spec.family, dtype=object)
+        lab["target_scene"] = np.full(n, spec.name, dtype=object)
         lab["grid"] = np.stack([ring_grid(spec, str(t)) for t in lab["targets"]]).astype(np.float16) if n else \
             np.zeros((0, 5, N_GRID, N_CANDIDATE), np.float16)
         offset += n
@@ -90,11 +94,12 @@ def label_specs(specs, label_seed: int = 0, progress: bool = True) -> dict:
 
 def load_for_eval(scenes: str, count: int, seed: int, label_seed: int = 0, progress: bool = True) -> dict:
     from treetamp.errors import InputError
-    from treetamp.world.generate import FAMILIES, generate_scenes
+    from treetamp.heuristics.datagen import families, scenes_of
 
+    FAMILIES = families()
     path = Path(scenes)
     if scenes in FAMILIES:
-        return label_specs(generate_scenes(scenes, count, seed), label_seed, progress)
+        return label_specs(scenes_of(scenes, count, seed), label_seed, progress)
     if path.is_dir() and (path / "shards").is_dir():
         from treetamp.heuristics.datagen import load_dataset
 

@@ -44,8 +44,10 @@ def _dense_sweep() -> tuple[tuple[float, float, float], ...]:
 DENSE_SWEEP = _dense_sweep()
 DENSE_IK_TRIES = 2
 LABEL_VERSION = 2
-# Why a direction label is 0 (or 1): kept for analysis.
-REASONS = ("ok", "geometry", "grasp", "base", "ik")
+# Why a direction label is 0 (or 1): kept for analysis. "covered": another box stands on the
+# target, and the planner never picks a box that is not clear (data/stack_domain.pddl), so no
+# direction is feasible however the hand would fit (appended: older shards keep their codes).
+REASONS = ("ok", "geometry", "grasp", "base", "ik", "covered")
 
 
 def label_rng(scene: str, obj: str, d: int, seed: int, tag: str = "") -> np.random.Generator:
@@ -118,6 +120,7 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
         streams = PickStreams(world)
         imgs, scal, reach, dlab, dreason = [], [], [], [], []
         bt, bd, bf, bs, bl, bsw = [], [], [], [], [], []
+        covered = covered_boxes(spec)
         for ti, obj in enumerate(names):
             size = world.sizes[obj]
             bottom = world.box_poses[obj][2] - size[2] / 2
@@ -128,6 +131,10 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
             reach.append(RC.target_reach_features(spec, obj))
             row, why = [], []
             for di, d in enumerate(DIRECTIONS):
+                if obj in covered:
+                    row.append(0)
+                    why.append(REASONS.index("covered"))
+                    continue
                 rng = label_rng(spec.name, obj, di, seed)
                 ok, reason = _label_direction(world, streams, obj, d, rng, random_bases, sweep, img, sc,
                                               (ti, di, bt, bd, bf, bs, bl, bsw))
@@ -153,6 +160,12 @@ def label_scene(spec, seed: int = 0, targets: list[str] | None = None, max_targe
     finally:
         renderer.close()
         world.close()
+
+
+def covered_boxes(spec) -> set[str]:
+    """The boxes another box stands on: not pickable until it comes off (Clear)."""
+    names = {b.name for b in spec.boxes}
+    return {b.on for b in spec.boxes if b.on in names}
 
 
 def dense_feasible(world, streams, obj, d, rng, dense=DENSE_SWEEP, ik_tries: int = DENSE_IK_TRIES

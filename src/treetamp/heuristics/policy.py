@@ -40,7 +40,7 @@ import numpy as np
 
 from treetamp.engine.kinds import Failed
 from treetamp.heuristics import features as F
-from treetamp.heuristics.labels import in_box_frame, tcp_in_target
+from treetamp.heuristics.labels import covered_boxes, in_box_frame, tcp_in_target
 from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
@@ -132,7 +132,10 @@ class LearnedPolicy:
             summary = self.models.summary(grid[None], reach[None])
             # The hand probe (sample-grasp) is deterministic and cheap, and the search runs it
             # next anyway: directions it rules out are certain failures, not predictions.
-            hand = np.array([[not isinstance(self.streams.grasp(obj, d), Failed) for d in DIRECTIONS]])
+            # A box with another on it is not the network's either: the planner picks only
+            # clear boxes (labels.covered_boxes; its labels are all 0, reason "covered").
+            hand = np.array([[obj not in covered_boxes(spec) and not isinstance(self.streams.grasp(obj, d), Failed)
+                              for d in DIRECTIONS]])
             probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, hand)
             v = self._views[(skey, obj)] = (img, sc, probs[0], emb[0], reach)
             if self._memo is not None:
@@ -207,9 +210,17 @@ class LearnedPolicy:
         if grasp is None or self.world.kinds.get(obj) != "box" or decision.dim != 3:
             return rng.random(decision.dim)
         place = _placement(step, bindings, obj)
-        if place is not None and place.surface not in self._surfaces:
-            # A task's own pose of the held box (over a cup, not on a table or region): the
-            # base network was never shown such a scene, so no opinion.
+        held = self.world.held is not None and self.world.held[0] == obj
+        if place is None and held:
+            # Set down at no sampled Placement: put back where it started (a goal (AtPose B
+            # p-B)), or a pose this policy cannot see (the box is not in the scene now).
+            place = _put_back(step, bindings, obj, self.world.spec)
+            if place is None:
+                return rng.random(decision.dim)
+        if place is not None and place.surface not in self._surfaces and self.world.kinds.get(place.surface) != "box":
+            # A task's own pose of the held box (over a cup, not on a table, region or box):
+            # the base network was never shown such a scene, so no opinion. On a box (a stack
+            # placement) the scene now has the held box standing on it (scene_now).
             return rng.random(decision.dim)
         skey, _ = self.scene(place)
         key = (skey, obj, grasp.direction, grasp.pose)
@@ -347,6 +358,19 @@ def _placement(step, bindings, obj: str):
         if isinstance(v, Placement) and v.obj == obj:
             return v
     return None
+
+
+def _put_back(step, bindings, obj: str, spec):
+    """The box's initial pose as a Placement when the step's inputs name it (`p-BOX`, the
+    put-back of an (AtPose BOX p-BOX) goal), else None."""
+    from treetamp.world.goals import initial_pose_name
+    from treetamp.world.types import Placement
+
+    name = initial_pose_name(obj)
+    if not any(str(n) == name or bindings.get(n) == name for n in getattr(step, "inputs", ())):
+        return None
+    b = spec.box(obj)
+    return Placement(obj, b.on, b.pose[0], b.pose[1], spec.bottom(b) + b.size[2] / 2, b.pose[2])
 
 
 def _grasp(step, bindings):

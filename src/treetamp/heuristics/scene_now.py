@@ -19,6 +19,7 @@ from treetamp.world.placing import placement_from_seed
 from treetamp.world.scenario import Box
 
 POSE_TOL = 1e-6
+STAND_TOL = 0.003       # m: a box's bottom this near another's top stands on it
 ASIDE_CLEAR = 0.15      # m of room round a box set aside that counts fully
 EDGE_REACH = 0.25       # m from the table edge the arm reaches comfortably (RING from a base)
 HUG = 0.03              # m: in a region, how close to its border (or a box) a placement hugs
@@ -30,20 +31,48 @@ def scene_now(world, place=None):
     spec = world.spec
     held = world.held[0] if world.held is not None else None
     boxes, changed = [], held is not None
+    standing = {n: q for n, q in world.box_poses.items() if n != held}
     for b in spec.boxes:
         if b.name == held:
             if place is not None and place.obj == b.name:
-                table = surface_rect(spec, place.surface)[0]
-                boxes.append(replace(b, on=table, pose=(place.x, place.y, place.yaw)))
+                boxes.append(replace(b, on=_placed_on(spec, place.surface), pose=(place.x, place.y, place.yaw)))
             continue
-        x, y, _, yaw = world.box_poses[b.name]
-        if max(abs(x - b.pose[0]), abs(y - b.pose[1]), abs(math.remainder(yaw - b.pose[2], 2 * math.pi))) <= POSE_TOL:
+        x, y, z, yaw = world.box_poses[b.name]
+        if max(abs(x - b.pose[0]), abs(y - b.pose[1]), abs(z - _centre_z(spec, b)),
+               abs(math.remainder(yaw - b.pose[2], 2 * math.pi))) <= POSE_TOL:
             boxes.append(b)
             continue
         changed = True
-        under = table_under(spec, x, y)
-        boxes.append(Box(b.name, under.name if under else b.on, (x, y, yaw), b.size))
+        boxes.append(Box(b.name, _support(spec, standing, b, x, y, z - b.size[2] / 2), (x, y, yaw), b.size))
     return replace(spec, boxes=tuple(boxes)) if changed else spec
+
+
+def _centre_z(spec, b: Box) -> float:
+    return spec.bottom(b) + b.size[2] / 2
+
+
+def _placed_on(spec, surface: str) -> str:
+    """What a box set down at a Placement on `surface` stands on: the box itself for a
+    stack placement (sample-stack-pose names the box below), else the table of the region."""
+    if surface in {b.name for b in spec.boxes}:
+        return surface
+    return surface_rect(spec, surface)[0]
+
+
+def _support(spec, standing, b: Box, x: float, y: float, bottom: float) -> str:
+    """The support of box b moved to (x, y) with its bottom at `bottom`: a box standing now
+    whose top is there and whose footprint holds (x, y) (a box set on a stack), else the
+    table under (x, y), else what it stood on. Its height (spec.bottom) then follows."""
+    for name, (ox, oy, oz, oyaw) in standing.items():
+        if name == b.name:
+            continue
+        sx, sy, sz = spec.box(name).size
+        c, s = math.cos(oyaw), math.sin(oyaw)
+        u, v = c * (x - ox) + s * (y - oy), -s * (x - ox) + c * (y - oy)
+        if abs(oz + sz / 2 - bottom) <= STAND_TOL and abs(u) <= sx / 2 and abs(v) <= sy / 2:
+            return name
+    under = table_under(spec, x, y)
+    return under.name if under else b.on
 
 
 def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> np.ndarray:

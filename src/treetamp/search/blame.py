@@ -178,6 +178,22 @@ class BlameBook:
         if discrete:
             self._choices_done(anchor, node.level)
 
+    def blocked(self, step: Step, skeleton: Skeleton, culprits: Iterable[str],
+                standing: frozenset) -> None:
+        """A probe (search/probe.py) ran every choice of the discrete decision `step` depends
+        on at the root state, and none got past `step`; `culprits`: what its failures named.
+        Confirmed as `_choices_done` would once every choice failed there (at the root every
+        initial fact stands)."""
+        before, own = self._plan(skeleton).before(step)
+        real = {n for n in _inputs(step) if not is_placeholder(n)}
+        named = set(culprits)
+        for f in sorted(standing):
+            args = set(f[1:])
+            if args and not args <= own and (args <= real or args & named):
+                ob = Obstruction(f, before, step.name, tuple(sorted(real - args)))
+                if ob not in self.blame.obstructions and ob not in self.forgotten:
+                    self._confirm(ob)
+
     def _choices_done(self, anchor: Any, level: int) -> None:
         """A discrete decision (the grasp direction) whose every choice has been tried and
         failed before passing `level`: what its failures named is confirmed. One choice that

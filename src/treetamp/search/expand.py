@@ -16,6 +16,7 @@ from treetamp.search.config import SearchConfig
 from treetamp.search.failures import FailureLog
 from treetamp.search.interfaces import Failure, Outcome, Policy, StepRunner
 from treetamp.search.nodes import Branch, Node, NodeKind, Segment, segment_operators, skeleton_text
+from treetamp.search.probe import Prober
 from treetamp.search.reward import reward
 from treetamp.skeleton.types import Skeleton, Step, StreamStep, is_placeholder
 
@@ -79,6 +80,8 @@ class Expander:
         self._movable = getattr(runner, "movable", None)
         self._pure = getattr(runner, "pure", None)
         self._reads = getattr(runner, "reads", None)
+        # Blame a skeleton's later steps will meet, asked at the root state (search/probe.py).
+        self.prober = Prober(runner, self.book, lambda: derive_rng(self._runner_rng))
 
     @property
     def blame(self) -> Blame:
@@ -112,6 +115,8 @@ class Expander:
         sk = self._node("skeleton", root, branch=branch, state=self._root_state,
                         step=skeleton_text(skeleton))
         self._advance(sk, level=0, bindings={}, state=self._root_state, cost=0.0, decision=None)
+        if self.config.failure_guided:
+            self.prober.opened(sk)
         return sk
 
     def new_child(self, node: Node) -> Node | None:
@@ -166,6 +171,7 @@ class Expander:
                     self.book.failed(step, node, terminal, failure, standing, self._movable,
                                      self._pure is not None and self._pure(step),
                                      self._read(step, standing))
+                    self.prober.failed(node, step, failure)
                 return terminal
             bindings.update(outcome.outputs)
             if outcome.exhausted and seg.kind == "decision" and step is seg.steps[0]:

@@ -219,8 +219,21 @@ class _Skeletons:
 
 def _score(skeleton: Skeleton, blame: Counter) -> tuple[int, int]:
     """How much blame the skeleton's actions address, and how early (moving the blocker
-    first, not after the failing step)."""
-    total = sum(blame[o] for o in skeleton.acted_on if o in blame)
+    first, not after the failing step).
+
+    With confirmed obstructions (search/blame.Blame) "how much" is how many of the actions
+    they stand before get one of their facts' objects acted on: a skeleton that moves both
+    boxes in front of a target frees it no more than one that moves either (clutter: each
+    closes every side but one), and summing their blame ranked "move every blamed box"
+    first, the longest skeleton of all; ties keep the source's order (its cheapest first)."""
+    acted = skeleton.acted_on
+    obstructions = getattr(blame, "obstructions", None)
+    if obstructions:
+        freed = {ob.before if ob.before is not None else ob.fact for ob in obstructions
+                 if any(a in acted for a in ob.fact[1:])}
+        total = len(freed)
+    else:
+        total = sum(blame[o] for o in acted if o in blame)
     first = next((i for i, a in enumerate(skeleton.actions) if any(x in blame for x in a.args)),
                  len(skeleton.actions))
     return (total, -first) if total else (0, 0)

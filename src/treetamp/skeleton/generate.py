@@ -293,19 +293,25 @@ def guard_goal(domain: Domain, problem: Problem, guard: Formula | None = None
         # is the goal it plans for (the builder checks plans against the real goal).
         problem = replace(problem, goal=head)
     elif isinstance(problem.goal, And) and len(problem.goal.parts) > GUARD_MAX_PARTS:
-        # A plain goal of many facts: (not GOAL) is split into one copy of every operator per
-        # fact (20 for sorting 20 boxes: 14 s of translation, against 1.5 s without). A plan
-        # that reaches the goal and goes on costs more than its prefix, so K* answers it only
-        # after the cheaper ones, and the builder rejects it ("early-goal"); no guard then.
+        # A plain goal of many facts: Fast Downward splits (not GOAL) into one copy of every
+        # operator per fact, and K* then lists each plan once per combination of copies, and
+        # the translation grows with them (20 copies for sorting 20 boxes: 14 s, against 1.5 s
+        # without). A plan that reaches the goal and goes on costs more than its prefix, so K*
+        # answers it after the cheaper ones, and the builder rejects it ("early-goal"): no
+        # guard then. Below the threshold the guard pays: without it the continuations of the
+        # cheapest plan fill small answers (a put-back scene of one pair: 1 skeleton and 3
+        # early-goal plans at k=4, the put-back plan not among them).
         return replace(domain, constants=constants), replace(problem, objects=objects)
     actions = tuple(replace(a, precondition=And((a.precondition, guard))) for a in domain.actions)
     return (replace(domain, constants=constants, actions=actions, axioms=axioms, predicates=predicates),
             replace(problem, objects=objects))
 
 
-GUARD_MAX_PARTS = 8
 
-
+# Measured: nonmonotonic, 4 pairs (8 goal facts), learned: 9.3 / 22.4 s unguarded against
+# 17.3 / 44.5 s guarded (2 scenes); kitchen-demo (5 facts), random, seeds 0-3: 36 / 21 / 3 /
+# 14 s guarded against 143 / 32 / 75 / >150 s unguarded.
+GUARD_MAX_PARTS = 6
 GOAL_PREDICATE = "treetamp-goal-reached"
 GUARD_PREDICATE = "treetamp-goal-reached-really"
 
