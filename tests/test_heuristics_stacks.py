@@ -10,17 +10,10 @@ from treetamp.world.scenario import load_scenario_text
 from treetamp.world.sim import World
 from treetamp.world.types import Direction, Grasp, Placement
 
+from tests.test_stacks import SCENE as _STACK1
+
 # box1 stands on box0 (its bottom at 0.7 + 0.08 = 0.78); box2 stands apart on the table.
-SCENE = """name: stackview
-robot: {base: [-1.4, 0.0, 0.0]}
-tables:
-  - {name: table1, center: [0.0, 0.0], size: [1.2, 0.8, 0.7]}
-boxes:
-  - {name: box0, on: table1, pose: [-0.4, 0.1, 0.3], size: [0.06, 0.06, 0.08]}
-  - {name: box1, on: box0, pose: [-0.4, 0.1, 0.3], size: [0.05, 0.05, 0.06]}
-  - {name: box2, on: table1, pose: [0.15, 0.25, 0.8], size: [0.045, 0.045, 0.1]}
-goal: (Holding box0)
-"""
+SCENE = _STACK1.replace("name: stack1", "name: stackview")
 TOP_OF_BOX1 = 0.7 + 0.08 + 0.06
 
 

@@ -12,9 +12,8 @@ import numpy as np
 
 from treetamp.planner import solve
 from treetamp.search.blame import BlameBook
-from treetamp.search.interfaces import Decision, Failure
-from treetamp.search.nodes import Branch, Node, segment_operators
-from treetamp.skeleton.types import ActionStep, Skeleton, StreamStep
+from treetamp.search.interfaces import Failure
+from treetamp.search.nodes import Node
 from treetamp.streams.place import PlaceStreams
 from treetamp.tasks.build import robot_problem
 from treetamp.tasks.robot import Robot, has_putback
@@ -22,6 +21,8 @@ from treetamp.tasks.task import get_task
 from treetamp.world.scenario import load_scenario_text
 from treetamp.world.sim import World
 from treetamp.world.types import Placement
+
+from tests.test_blame import _probe_tree
 
 # generate nonmonotonic --size 1 --seed 1, scene 000: box1 stands in front of box0's only
 # graspable faces; box0 to tray1, box1 back where it was.
@@ -99,15 +100,9 @@ def test_blocked_sides_are_blamed_when_the_last_side_tried_is_one_the_shape_rule
     that order (the random policy's), box1 was never blamed: the front's failure, one level
     deeper than the top's, counted as a side that got past the failing step, so the tier
     that sets box1 aside never opened and the solve ended "exhausted"."""
-    side = StreamStep("side", ("box0",), ("#d0",), (("side", "box0", "#d0"),))
-    probe = StreamStep("probe", ("box0", "#d0"), ("#g0",), (("grasp", "box0", "#d0", "#g0"),))
-    pick = ActionStep("pick", ("box0", "p-box0", "#g0"))
-    sk = Skeleton((pick,), (side, probe, pick))
-    kinds = {"side": Decision("discrete", choices=("front", "top"))}
-    br = Branch(sk, segment_operators(sk.operators, lambda s: kinds.get(s.name)), 0)
-    root = Node(0, "skeleton", branch=br)
-    dec = Node(1, "decision", parent=root, branch=br, level=0)
-    root.children.append(dec)
+    probe, dec = _probe_tree()
+    br = dec.branch
+    side = br.skeleton.operators[0]
     standing = frozenset({("atpose", "box1", "p-box1"), ("atpose", "box0", "p-box0")})
     book = BlameBook()
     front = Node(10, "transition", parent=dec, branch=br, level=1, decision=0)
