@@ -50,10 +50,14 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     replayed = used_axioms(domain, problem.goal)
     report = SkeletonReport([], instances=len(opt.instances), levels=opt.levels)
     oproblem = optimistic_problem(problem, opt)
-    # The planner's goal: derived atoms the optimistic facts pin down become plain facts, so
-    # the axioms can go and LM-cut plans (skeleton/plaingoal.py).
+    # The planner's goal, when it has many facts: derived atoms the optimistic facts pin down
+    # become plain facts, so the axioms can go and LM-cut plans (skeleton/plaingoal.py); blind()
+    # does not reach plans that long. A small goal keeps its derived atoms and the guard of
+    # one derived goal atom (guard_goal): blind() answers such plans quickly, where LM-cut with
+    # the guard split per fact took distractors' K* from 9 to 22 s.
     bound = bound_foralls(domain, streams)
-    pproblem = plain_goal(bound, oproblem)
+    big = isinstance(problem.goal, And) and len(problem.goal.parts) > GUARD_MAX_PARTS
+    pproblem = plain_goal(bound, oproblem) if big else oproblem
     planned = used_axioms(bound, pproblem.goal)
     _ask_space(report, guard_goal(planned, pproblem), SkeletonBuilder(replayed, streams, problem, opt),
                constants, k, max_ask, timeout_s, start)
