@@ -132,7 +132,7 @@ def test_the_split_grows_with_the_targets_not_as_their_power():
     assert len(picks) == 1 + 2 * 2          # one copy per blocker: "the first one moved"
 
 
-def test_one_blocker_per_target_is_the_first_question_and_all_at_once_waits():
+def test_one_blocker_per_target_is_the_first_question_then_all_at_once():
     fluents = frozenset(o.fact for o in _obstructions()) | {("atpose", "a", "p-a"), ("atpose", "b", "p-b")}
     src = SkeletonSource(SimpleNamespace(domain=None, streams=None), SimpleNamespace(goal=None), (),
                          fluents, 5, 40, 8, 10.0)
@@ -141,10 +141,12 @@ def test_one_blocker_per_target_is_the_first_question_and_all_at_once_waits():
     blame = Blame()
     for o in _obstructions():
         blame.obstructions[o] = 1
-    assert len(src.targeted(blame)) == 1
-    assert asked == [(4, True)]             # no single per blocker, no "all four" yet
+    # One of each first, then all four in the same call (a pocket needs both boxes gone:
+    # waiting for the next call cost rearrange-0-000 40 s); no single per blocker.
+    assert len(src.targeted(blame)) == 2
+    assert asked == [(4, True), (4, False)]
     src.targeted(blame)
-    assert asked == [(4, True), (4, False)]   # all at once, the next time it is asked
+    assert asked == [(4, True), (4, False)]   # nothing asked twice
 
 
 def test_a_skeleton_that_frees_each_target_once_scores_as_one_that_moves_every_blocker():
@@ -190,7 +192,9 @@ def test_a_confirmed_obstruction_asks_the_last_tier_at_once():
     assert next(tiers) == "pick0"
     assert tiers.targeted(Counter({"c1": 1})) == []            # objects alone: it waits
     blame = Blame()
-    blame.obstructions[_obstructions()[0]] = 1
+    blame.obstructions[_obstructions()[0]] = 1                 # one target blocked: it waits
     blame.update({"c1": 1, "p-c1": 1})
+    assert tiers.targeted(blame) == [] and built == []         # (rearrange's pocket: as before)
+    blame.obstructions[_obstructions()[2]] = 1                 # a second target blocked
     assert tiers.targeted(blame) == ["move-t0"] and built == [1]
     assert list(tiers) == ["pick1", "pick2", "move0", "move1"]    # nothing lost, in order

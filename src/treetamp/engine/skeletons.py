@@ -231,7 +231,10 @@ class SkeletonSource:
                 continue
             self._asked.add(key)
             out += self._undo((o,))
-        if len(every) >= 2 and every not in self._asked and not (grouped and front):
+        if len(every) >= 2 and every not in self._asked:
+            # Asked in the same call even after "one of each": where a target needs both
+            # boxes gone (a pocket in rearrange), waiting for the next call cost rearrange-0-000
+            # 40 s (0.9 s before the grouped question came).
             self._asked.add(every)
             out = self._undo(obs) + out
         return front + out
@@ -338,7 +341,11 @@ class Tiers:
             sk = next(self, None)
             return [sk] if sk is not None else []
         if self.active < len(self.sources) - 1:
-            if not getattr(blame, "obstructions", None):
+            standing = getattr(blame, "obstructions", None) or ()
+            if len({o.before for o in standing if o.before is not None}) < 2:
+                # One target in the way of something (rearrange's pocket): the smaller tier
+                # runs dry first, as before; asking the last tier at once there sent
+                # rearrange-0-003 from 0.9 s to no plan in 60 s.
                 return []
             # A confirmed obstruction (a fact in the way of a named action, search/blame.py):
             # the last tier's targeted question is asked now, while the smaller tier goes on
