@@ -218,7 +218,9 @@ class SkeletonSource:
         obs = [o for o in obs if tuple(o.fact) in self.fluents]
         groups = Counter(o.before for o in obs if o.before is not None)
         every = frozenset((o.fact, o.before) for o in obs)
-        grouped = any(n >= 2 for n in groups.values())
+        # Two or more targets each with two or more boxes in the way (clutter); one target
+        # behind two boxes (rearrange's pocket) plans as before: every box first, then both.
+        grouped = sum(n >= 2 for n in groups.values()) >= 2
         front: list[Skeleton] = []
         if grouped:
             key = ("any",) + tuple(sorted(every, key=str))
@@ -227,7 +229,7 @@ class SkeletonSource:
                 front = self._undo(obs, any_of=True)
         for o in obs:
             key = frozenset({(o.fact, o.before)})
-            if key in self._asked or (o.before is not None and groups[o.before] >= 2):
+            if key in self._asked or (grouped and o.before is not None and groups[o.before] >= 2):
                 continue
             self._asked.add(key)
             out += self._undo((o,))
