@@ -13,7 +13,8 @@ from treetamp.engine.kinds import Failed
 from treetamp.world.checks import scene_problems
 from treetamp.world.generate import FAMILIES, STANDARD_FAMILIES, generate_scenes
 from treetamp.world.generate_rearrange import PACK_GAP
-from treetamp.world.generate_standard import physics_problems, region_layout, size_problem, standard_scenes
+from treetamp.world.generate_standard import size_problem, standard_scenes
+from treetamp.world.standard_checks import physics_problems, region_layout
 from treetamp.world.goals import parse_goal
 from treetamp.world.scenario import Obstacle, load_scenario_text, scene_to_yaml
 

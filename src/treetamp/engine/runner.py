@@ -24,7 +24,7 @@ from treetamp.engine.globalrng import GlobalGenerators
 from treetamp.engine.kinds import (Failed, Generator, ListFn, OutputArity, Sampler, Test, as_outputs,
                                    repeats)
 from treetamp.engine.problem import Problem
-from treetamp.lang.ast import ForallEffect, FuncTerm, Increase, Literal, When
+from treetamp.lang.ast import ForallEffect, FuncTerm, Increase, Literal, subeffects
 from treetamp.lang.semantics import FactIndex, Objects, fact, is_forall_delete, successor
 from treetamp.search.interfaces import Decision, Failure, Outcome
 from treetamp.skeleton.types import ActionStep, Step, StreamStep, is_placeholder
@@ -51,7 +51,8 @@ class StreamMapRunner:
         self._generators = generators
         self.table = problem.table
         dom = problem.domain
-        self.fluent_predicates = {e.atom.predicate for a in dom.actions for e in _literals(a.effects)}
+        self.fluent_predicates = {e.atom.predicate for a in dom.actions for e in subeffects(a.effects)
+                                 if isinstance(e, Literal)}
         init = [fact(a) for a in problem.pddl.init]
         self._root = frozenset(f for f in init if f[0] in self.fluent_predicates)
         self._static = FactIndex(f for f in init if f[0] not in self.fluent_predicates)
@@ -513,10 +514,3 @@ def _matching(e: ForallEffect, subst, facts) -> set:
                 out.add(f)
     return out
 
-
-def _literals(effects):
-    for e in effects:
-        if isinstance(e, Literal):
-            yield e
-        elif isinstance(e, (When, ForallEffect)):
-            yield from _literals(e.effects)

@@ -154,7 +154,7 @@ class SkeletonSource:
         return len(self._buffer)
 
     def refute(self, refuted) -> list[Skeleton]:
-        """Tests refuted by the search (search/blame.Refutation: false on every output of a
+        """Tests refuted by the search (search/blameplan.Refutation: false on every output of a
         stream instance) are not assumed any more: the rounds start again from k on the
         problem without them, and this round's new skeletons are returned (they go first).
         The old ones stay in the queue: a refutation reorders, it never loses a plan."""

@@ -9,7 +9,8 @@ from typing import Any, Callable, Iterable, Iterator, Literal
 
 import numpy as np
 
-from treetamp.search.blame import Blame, refutations_in
+from treetamp.search.blame import Blame
+from treetamp.search.blameplan import refutations_in
 from treetamp.search.config import SearchConfig
 from treetamp.search.expand import Expander
 from treetamp.search.failures import FailureLog
