@@ -322,3 +322,45 @@ goal: (Holding box0)
         assert isinstance(got, Failed) and "box1" in got.detail and got.culprits == ()
     finally:
         world.close()
+
+
+def test_the_learned_policy_ranks_placements_without_room_for_the_hand_last():
+    """box2 stands 10 cm beside tray1: holding box1 from the side, a placement at the tray's
+    edge next to box2 leaves the hand in box2 for every base, so it comes after every
+    placement where the hand fits (still offered: the policy never drops an option)."""
+    from treetamp.heuristics.scene_now import placement_scores
+    from treetamp.heuristics.policy import HAND_CHECKS
+    from treetamp.planner import make_policy
+    from treetamp.streams.grasps import make_grasp
+    from treetamp.streams.place import PlaceStreams
+    from treetamp.world.placing import placement_from_seed
+    from treetamp.world.sim import World
+    from treetamp.world.types import Direction
+
+    spec = _spec()
+    world = World(spec)
+    try:
+        streams = PlaceStreams(world)
+        policy = make_policy("learned", world, streams)
+        seeds = np.random.default_rng(5).random((HAND_CHECKS, 3))     # every one checked
+        found = False
+        for d in (Direction.PX, Direction.NX, Direction.PY, Direction.NY):
+            world.held = ("box1", make_grasp("box1", d, (0.05, 0.05, 0.12)))
+            score = placement_scores(spec, "box1", (0.05, 0.05, 0.12), "tray1", seeds)
+            order = np.argsort(-score, kind="stable")
+            ranked = policy._hand_fits_first("box1", "tray1", seeds, order, score)
+            assert len(ranked) == len(seeds)                      # nothing dropped
+            hits = [policy._hand_hits("box1", world.held[1], "tray1", s) for s in ranked]
+            pos = [score[int(np.flatnonzero((seeds == s).all(axis=1))[0])] > 0 for s in ranked]
+            ok = [i for i, (h, p) in enumerate(zip(hits, pos)) if p and not h]
+            bad = [i for i, (h, p) in enumerate(zip(hits, pos)) if p and h]
+            if ok and bad:
+                found = True
+                assert max(ok) < min(bad)
+                # the hand hits where box2 is: the placements next to it, at the tray's +x side
+                xs = [placement_from_seed(spec, "box1", "tray1", ranked[i])[0] for i in bad]
+                assert min(xs) > -0.1
+        assert found, "no side grasp put the hand into box2"
+    finally:
+        world.held = None
+        world.close()

@@ -47,7 +47,9 @@ from treetamp.heuristics.oneview import view_geometry
 from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
 from treetamp.search.policies import RandomPolicy
 from treetamp.streams import ring as RG
-from treetamp.world.types import DIRECTIONS
+from treetamp.streams.pick import LIFT
+from treetamp.world.placing import placement_from_seed
+from treetamp.world.types import DIRECTIONS, Placement
 
 DEFAULT_THRESHOLD = 0.2
 # The decisions the networks were trained for, by stream name (data/pick_stream.pddl).
@@ -56,6 +58,7 @@ BASE_STREAM = "sample-base-position"
 PLACE_STREAM = "sample-place-pose"
 _RANDOM = RandomPolicy()
 DEFAULT_CANDIDATES = 128
+HAND_CHECKS = 24                 # placements, best first, checked for room for the hand
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
 DETOUR_DISCOUNT = 0.5            # score factor for a base not reachable in a straight line
 DRIVE_STEP = 0.05                # m (and 0.1 rad) between swept footprints of a straight drive
@@ -241,9 +244,40 @@ class LearnedPolicy:
         if ranked is None:
             seeds = rng.random((self.candidates, 3))
             score = placement_scores(spec, obj, self.world.sizes[obj], surface, seeds)
-            ranked = self._ranked[key] = [seeds[i] for i in np.argsort(-score, kind="stable")]
+            order = np.argsort(-score, kind="stable")
+            ranked = self._ranked[key] = self._hand_fits_first(obj, surface, seeds, order, score)
         s = self.first_untried(key, ranked, tried)
         return s.copy() if s is not None else rng.random(3)
+
+    def _hand_fits_first(self, obj: str, surface: str, seeds: np.ndarray, order, score) -> list[np.ndarray]:
+        """The ranked seeds, those whose placement leaves no room for the hand that holds the
+        box moved after the rest (kept in order: the policy never drops an option).
+
+        The hand's pose at a placement is fixed by the grasp, whatever the base: if the open
+        hand there (or LIFT above, where it comes from) hits a box already set down, every
+        base's IK collides. In sorting 10, 154 of 154 failures were such IK collisions at the
+        place of the 5th-6th box in a strip, each placement tried from ~15 bases. Checked
+        for the best HAND_CHECKS seeds only (a free-floating hand, ~0.2 ms each)."""
+        held = self.world.held
+        if held is None or held[0] != obj:
+            return [seeds[i] for i in order]
+        grasp = held[1]
+        positive = [i for i in order if score[i] > 0]
+        checked = positive[:HAND_CHECKS]
+        hits = {i for i in checked if self._hand_hits(obj, grasp, surface, seeds[i])}
+        first = [i for i in positive if i not in hits]
+        return [seeds[i] for i in first + [i for i in checked if i in hits] + [i for i in order if score[i] <= 0]]
+
+    def _hand_hits(self, obj: str, grasp, surface: str, seed) -> bool:
+        got = placement_from_seed(self.world.spec, obj, surface, seed)
+        if got is None:
+            return False
+        x, y, z, yaw = got
+        tcp = self.streams.grasp_matrix(obj, grasp, Placement(obj, surface, x, y, z, yaw))
+        lifted = tcp.copy()
+        lifted[2, 3] += LIFT
+        cc = self.streams.cc
+        return bool(cc.gripper_check(tcp, ignore=(obj,)) or cc.gripper_check(lifted, ignore=(obj,)))
 
     def first_untried(self, key, ranked: Sequence[np.ndarray], tried: Sequence[Any]) -> np.ndarray | None:
         """The best seed of a ranking not in `tried` (compared exactly), or None.

@@ -45,19 +45,44 @@ def fact(atom: Atom, subst: Mapping[str, str] | None = None) -> Fact:
 
 
 class FactIndex:
-    """Facts indexed by predicate, so joins only scan the relevant ones."""
+    """Facts indexed by predicate, so joins only scan the relevant ones.
+
+    `copy` shares every predicate's set with the original until either writes it: an
+    optimistic state holds thousands of stream facts an action never touches, and copying
+    them all for each successor was most of a skeleton's replay (nonmonotonic 4: 60 plans,
+    3 859 full copies, 2.9 of 9.2 s in skeleton generation)."""
+
+    __slots__ = ("by_pred", "_shared")
 
     def __init__(self, facts: Iterable[Fact] = ()):
         self.by_pred: dict[str, set[Fact]] = defaultdict(set)
+        self._shared: set[str] = set()      # predicates whose set another index holds too
         for f in facts:
             self.by_pred[f[0]].add(f)
 
+    def copy(self) -> FactIndex:
+        new = FactIndex.__new__(FactIndex)
+        new.by_pred = defaultdict(set, self.by_pred)
+        new._shared = set(self.by_pred)
+        self._shared = set(self.by_pred)
+        return new
+
+    def _own(self, pred: str) -> set[Fact]:
+        if pred in self._shared:
+            self._shared.discard(pred)
+            bucket = self.by_pred[pred] = set(self.by_pred[pred])
+            return bucket
+        return self.by_pred[pred]
+
     def add(self, f: Fact) -> bool:
-        bucket = self.by_pred[f[0]]
-        if f in bucket:
+        if f in self.by_pred.get(f[0], ()):
             return False
-        bucket.add(f)
+        self._own(f[0]).add(f)
         return True
+
+    def discard(self, f: Fact) -> None:
+        if f in self.by_pred.get(f[0], ()):
+            self._own(f[0]).discard(f)
 
     def __contains__(self, f: Fact) -> bool:
         return f in self.by_pred.get(f[0], ())
@@ -170,7 +195,7 @@ def derive(axioms: Sequence[Axiom], facts: FactIndex, objects: Objects,
     facts its body reads (a move leaves every UnsafePose as it was)."""
     if not axioms:
         return facts
-    closed = FactIndex(facts.all())
+    closed = facts.copy()
     order = _layered(tuple(axioms))
     if order is not None:
         # Acyclic: each axiom after those it reads, so one pass reaches the fixpoint.
@@ -280,10 +305,12 @@ def successor(domain: Domain, name: str, args: Sequence[str], facts: FactIndex,
     adds: list[Fact] = []
     dels: list[Fact] = []
     _collect(action.effects, subst, derived, objects, adds, dels)
-    base = facts.all()
-    base.difference_update(dels)
-    base.update(adds)
-    return FactIndex(base)
+    nxt = facts.copy()
+    for f in dels:
+        nxt.discard(f)
+    for f in adds:
+        nxt.add(f)
+    return nxt
 
 
 def _collect(effects, subst, facts, objects, adds, dels) -> None:
@@ -310,7 +337,12 @@ def is_forall_delete(e: ForallEffect) -> bool:
     return all(isinstance(x, Literal) and not x.positive for x in e.effects)
 
 
-def basic_facts(facts: FactIndex, domain: Domain) -> frozenset[Fact]:
-    """The state without derived facts: what identifies a symbolic state for loop checks."""
+def basic_facts(facts: FactIndex, domain: Domain, only: Iterable[str] | None = None) -> frozenset[Fact]:
+    """The state without derived facts: what identifies a symbolic state for loop checks.
+
+    `only`: just these predicates' facts (the ones actions change, when every state compared
+    shares the rest, as the states of one replay do)."""
     derived = {ax.head.predicate for ax in domain.axioms}
+    if only is not None:
+        return frozenset(f for p in only if p not in derived for f in facts.by_pred.get(p, ()))
     return frozenset(f for f in facts.all() if f[0] not in derived)

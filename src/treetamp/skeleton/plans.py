@@ -208,7 +208,7 @@ class SkeletonBuilder:
         root = cache.get(())
         if root is None:
             state0 = FactIndex(self.opt.facts.all() | set(self.early_facts))
-            root = cache[()] = (state0, basic_facts(state0, self.domain))
+            root = cache[()] = (state0, basic_facts(state0, self.domain, self._fluent()))
         state, key = root
         visited = {key}
         closed_states: list[FactIndex] = []
@@ -225,7 +225,7 @@ class SkeletonBuilder:
             got = cache.get(prefix)
             if got is None:
                 nxt = successor(self.domain, step.action, step.args, state, self.objects)
-                got = cache[prefix] = (nxt, basic_facts(nxt, self.domain))
+                got = cache[prefix] = (nxt, basic_facts(nxt, self.domain, self._fluent()))
             state, key = got
             if key in visited:
                 return Rejected("loop")
