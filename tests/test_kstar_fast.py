@@ -272,3 +272,39 @@ def test_the_robot_domains_universal_deletes_range_over_one_variable(name):
     foralls = [e for a in domain.actions for e in subeffects(a.effects)
                if isinstance(e, ForallEffect)]
     assert foralls and all(len(e.params) == 1 for e in foralls)
+
+
+@pytest.mark.parametrize("name", ["pick-3-place", "kitchen-blind", "pick-unsolvable"])
+def test_the_satisficing_search_gives_one_plan_k_star_accepts(name, cache_home):
+    """one_plan: a plan of the same task from the same build (its replay through our
+    semantics is the builder's job): K*'s cheapest cost bounds it from below, and an
+    unsolvable task gives no plan and no error."""
+    dom, prob, heuristic = CASES[name]()
+    got = kstar.one_plan(dom, prob, timeout_s=60)
+    best = kstar.top_k(dom, prob, 1, timeout_s=60, heuristic=heuristic)
+    if not best.plans:
+        assert got.plans == ()
+        return
+    (plan,) = got.plans
+    assert plan.cost >= best.plans[0].cost and plan.actions
+    assert not any(a[0].startswith("__") for a in plan.actions)   # the goal operator is not an action
+    assert len(plan.actions) == len(got.plans[0].actions) and plan.cost == len(plan.actions)  # unit costs
+    assert kstar.one_plan(dom, prob, timeout_s=60).cached                 # answered from the cache
+
+
+def test_a_targeted_question_with_a_long_plan_is_answered_by_the_satisficing_search(monkeypatch):
+    """generate_skeletons(cheapest_only=True): the satisficing plan alone when it is longer
+    than TARGETED_PLAN_MAX actions (K* never asked), K* as before when it is short."""
+    d = load_domain(PKG / "pick_domain.pddl")
+    s = load_streams(PKG / "pick_stream.pddl", d)
+    prob = parse_problem(pick_problem(3, placing=True), d, "t", s)
+    asked = []
+    real = generate.top_k
+    monkeypatch.setattr(generate, "top_k", lambda *a, **k: asked.append(1) or real(*a, **k))
+    short = generate_skeletons(d, s, prob, k=3, cheapest_only=True)
+    assert asked and not short.satisficed and short.skeletons
+    asked.clear()
+    monkeypatch.setattr(generate, "TARGETED_PLAN_MAX", 0)
+    long = generate_skeletons(d, s, prob, k=3, cheapest_only=True)
+    assert not asked and long.satisficed and len(long.skeletons) == 1
+    assert len(long.skeletons[0].actions) >= len(short.skeletons[0].actions)

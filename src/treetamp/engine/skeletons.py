@@ -85,7 +85,8 @@ class SkeletonSource:
         self._done = False
         self._refuted: set = set()        # tests known false on a stream instance's outputs
 
-    def _ask(self, pddl, k: int, max_ask: int = 2000, domain=None, streams=None) -> SkeletonReport:
+    def _ask(self, pddl, k: int, max_ask: int = 2000, domain=None, streams=None,
+             cheapest_only: bool = False) -> SkeletonReport:
         """K*'s skeletons for `pddl`; none, and `budget_ended`, when the budget ran out first
         (a cached answer is still served with no time left: it costs nothing)."""
         if self.budget_ended:               # K* ran out of it once: no more questions
@@ -97,7 +98,8 @@ class SkeletonSource:
         try:
             rep = generate_skeletons(domain, streams, pddl, k=k, max_levels=self.max_levels,
                                      timeout_s=self.deadline - time.monotonic(),
-                                     decided=self._decided(domain, streams, pddl), max_ask=max_ask)
+                                     decided=self._decided(domain, streams, pddl), max_ask=max_ask,
+                                     cheapest_only=cheapest_only)
         except PlannerTimeout:
             self.budget_ended = self._done = True
             rep = SkeletonReport([], planner_calls=1)
@@ -248,7 +250,8 @@ class SkeletonSource:
         q = question(self.problem.domain, self.problem.streams, self.pddl, obstructions,
                      any_of=any_of) if any_of else question(
             self.problem.domain, self.problem.streams, self.pddl, obstructions)
-        rep = self._ask(q.problem, TARGETED_K, TARGETED_MAX_ASK, domain=q.domain, streams=q.streams)
+        rep = self._ask(q.problem, TARGETED_K, TARGETED_MAX_ASK, domain=q.domain, streams=q.streams,
+                        cheapest_only=True)
         front, _ = _cheapest([rename(sk, q.renames) for sk in rep.skeletons])
         return self._new(front)
 

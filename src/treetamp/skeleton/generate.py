@@ -10,7 +10,7 @@ from treetamp.lang.ast import (And, Atom, Axiom, Domain, Exists, Forall, Formula
                                Problem, StreamFile, When, subeffects, subformulas)
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
 from treetamp.skeleton.instantiate import SMALL, condition_on_fluents, instantiate, optimistic_problem
-from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, PlannerError, PlannerTimeout, top_k
+from treetamp.skeleton.kstar import DEFAULT_HEURISTIC, PlannerError, PlannerTimeout, one_plan, top_k
 from treetamp.skeleton.plaingoal import plain_goal
 from treetamp.skeleton.plans import Rejected, SkeletonBuilder
 from treetamp.skeleton.types import Skeleton
@@ -26,6 +26,7 @@ class SkeletonReport:
     rejected: Counter = field(default_factory=Counter)
     exhausted: bool = False
     planner_exhausted: bool = False      # K* itself returned fewer plans than asked
+    satisficed: bool = False             # answered by the satisficing search's one plan
     instances: int = 0
     levels: int = 0
     time_s: float = 0.0
@@ -33,7 +34,8 @@ class SkeletonReport:
 
 def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k: int = 10,
                        max_levels: int = 8, max_ask: int = 2000, timeout_s: float = 60.0,
-                       decided: Collection[tuple[str, tuple[str, ...]]] = ()) -> SkeletonReport:
+                       decided: Collection[tuple[str, tuple[str, ...]]] = (),
+                       cheapest_only: bool = False) -> SkeletonReport:
     """The K cheapest distinct, loopless skeletons (fewer when the plan space runs out).
 
     Top-k planners return the same skeleton under other placeholder names and the same plan
@@ -60,7 +62,7 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     pproblem = plain_goal(bound, oproblem) if big else oproblem
     planned = used_axioms(bound, pproblem.goal)
     _ask_space(report, guard_goal(planned, pproblem), SkeletonBuilder(replayed, streams, problem, opt),
-               constants, k, max_ask, timeout_s, start)
+               constants, k, max_ask, timeout_s, start, satisficing_first=cheapest_only)
     tests = goal_tests(replayed, streams, problem.goal)
     if report.planner_exhausted and len(report.skeletons) < k and tests:
         # The goal is a test (rmmp's GoalState, unfactored's SatisfiesGoal): optimistically
@@ -94,9 +96,18 @@ def _in_time(opt, timeout_s: float, start: float) -> None:
 
 
 def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder: SkeletonBuilder,
-               constants: dict, k: int, max_ask: int, timeout_s: float, start: float) -> None:
+               constants: dict, k: int, max_ask: int, timeout_s: float, start: float,
+               satisficing_first: bool = False) -> None:
     """Ask K* for plans of the guarded problem, doubling, until k skeletons survive the
-    builder or the space runs out; the report gets the skeletons and the counts."""
+    builder or the space runs out; the report gets the skeletons and the counts.
+
+    `satisficing_first` (only the cheapest plans are wanted: a targeted question): the
+    satisficing search is asked first, and its plan is the answer when it is longer than
+    TARGETED_PLAN_MAX actions. A conjunction of independent parts (clutter of 18: six
+    targets, each behind its own boxes) makes K*'s A* close every interleaving of the parts
+    before it reaches the cost of any plan (LM-cut h = 36, plans cost 48: f = 42 after 64 s,
+    and no answer in 90 s); the satisficing search answers in 0.1 s with a 48-action plan.
+    A short plan goes to K* as before (its top k: which of two boxes first, ...)."""
     names = NameMap()
     gdomain, gproblem = guarded
     # The planner never sees a problem's name (output.sas has none): one fixed name lets the
@@ -107,14 +118,19 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
     ask = max(k, 1)
     heuristic = "blind()" if needs_blind(gdomain) else DEFAULT_HEURISTIC
     replay_cache = builder.replay_cache
+    first = None
+    if satisficing_first:
+        first = one_plan(dom_text, prob_text, timeout_s=timeout_s - (time.perf_counter() - start))
+    satisficed = first is not None and bool(first.plans) and len(first.plans[0].actions) > TARGETED_PLAN_MAX
     # Each doubled answer starts again from the cheapest plan: counts and duplicates are
     # per answer, on top of what the report had before this space.
     seen0, rejected0, plans0 = set(builder.seen), Counter(report.rejected), report.plans_seen
     while True:
         try:
             # The budget bounds the translation too (kstar: PlannerTimeout past it).
-            result = top_k(dom_text, prob_text, ask, heuristic=heuristic,
-                           timeout_s=timeout_s - (time.perf_counter() - start))
+            result = first if satisficed else top_k(
+                dom_text, prob_text, ask, heuristic=heuristic,
+                timeout_s=timeout_s - (time.perf_counter() - start))
         except PlannerTimeout:
             raise
         except PlannerError as exc:
@@ -153,7 +169,8 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
         report.plans_seen = plans0 + len(result.plans)
         report.exhausted = result.exhausted or stalled
         report.planner_exhausted = result.exhausted
-        if len(found) >= k or report.exhausted or ask >= max_ask:
+        report.satisficed = report.satisficed or satisficed
+        if len(found) >= k or report.exhausted or ask >= max_ask or satisficed:
             return
         ask = min(ask * 2, max_ask)
 
@@ -316,6 +333,9 @@ def guard_goal(domain: Domain, problem: Problem, guard: Formula | None = None
 # 17.3 / 44.5 s guarded (2 scenes); kitchen-demo (5 facts), random, seeds 0-3: 36 / 21 / 3 /
 # 14 s guarded against 143 / 32 / 75 / >150 s unguarded.
 GUARD_MAX_PARTS = 6
+# A targeted question whose satisficing plan is longer than this is answered by that plan
+# alone (see _ask_space); rearrange's pocket (12 actions) and clutter of 6 (16) go to K*.
+TARGETED_PLAN_MAX = 16
 GOAL_PREDICATE = "treetamp-goal-reached"
 GUARD_PREDICATE = "treetamp-goal-reached-really"
 

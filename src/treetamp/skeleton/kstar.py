@@ -100,14 +100,39 @@ def top_k(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float = 60.0,
     return result
 
 
-def _parse_entry(entry: dict, k: int) -> PlannerResult | None:
+# One good plan, fast: weighted A* (w = 2) on FF with its preferred operators, lazily. Where
+# a question is a conjunction of independent parts (clutter of 18: six targets, each behind
+# its own boxes), A* with LM-cut (h = 36, cost 48) closes every interleaving of the parts
+# before it reaches the cost of any plan (f = 42 after 64 s); this answers in 0.1 s.
+SATISFICING = "lazy_wastar([ff()], w=2, preferred=[ff()])"
+
+
+def one_plan(domain_pddl: str, problem_pddl: str, timeout_s: float = 60.0,
+             search: str = SATISFICING) -> PlannerResult:
+    """One plan, not the cheapest for sure, from the same Fast Downward build (cached as
+    top_k's answers are). `exhausted` is False: a plan found says nothing of the others."""
+    key = plancache.make_key(planner_id(), "one-plan:" + search, 1, domain_pddl, problem_pddl)
+    hit = plancache.get(key, parse=lambda e: _parse_entry(e, 1, one=True))
+    if hit is not None:
+        return hit
+    if not timeout_s > 0:
+        raise PlannerTimeout("planner had no time left")
+    result = _run(domain_pddl, problem_pddl, 1, timeout_s, "", in_process=True, search=search)
+    plancache.put(key, {"plans": [[p.cost, [list(a) for a in p.actions]] for p in result.plans],
+                        "exhausted": result.exhausted, "output": result.output},
+                  value=PlannerResult(result.plans, result.exhausted, result.output, cached=True))
+    return result
+
+
+def _parse_entry(entry: dict, k: int, one: bool = False) -> PlannerResult | None:
     """A cached answer as a PlannerResult, if it has exactly the shape `top_k` stores: at most
     k plans of a finite, non-negative cost and non-empty actions of non-empty names, and
     `exhausted` as `_run` computes it. None otherwise (the checksum already caught changed
     bytes; this catches an entry some other code wrote under the same format)."""
     plans = entry["plans"]
     if (len(entry) != 3 or type(plans) is not list or len(plans) > k
-            or entry["exhausted"] is not (len(plans) < k) or type(entry["output"]) is not str):
+            or entry["exhausted"] is not (False if one else len(plans) < k)
+            or type(entry["output"]) is not str):
         return None
     out, names = [], set()
     for cost, acts in plans:              # a plan of another length raises: a miss
@@ -131,9 +156,10 @@ def top_k_subprocess(domain_pddl: str, problem_pddl: str, k: int, timeout_s: flo
 
 
 def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristic: str,
-         in_process: bool) -> PlannerResult:
+         in_process: bool, search: str | None = None) -> PlannerResult:
     """One K* call in its own temporary directory: the planner writes `output.sas` and
-    `plans.json` where it runs."""
+    `plans.json` where it runs. With `search` (a Fast Downward search of one plan instead
+    of K*), the plan is read from found_plans/sas_plan."""
     import tempfile       # here, not at the top: a cache hit in a fresh process needs neither
 
     _prune_stale_dirs(Path(tempfile.gettempdir()))
@@ -141,8 +167,12 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
         work = Path(tmp)
         (work / "domain.pddl").write_text(domain_pddl)
         (work / "problem.pddl").write_text(problem_pddl)
-        search = (f"kstar({heuristic}, k={k}, find_unordered_plans=false, "
-                  f"dump_plan_files=false, json_file_to_dump=plans.json)")
+        one = search is not None
+        if one:
+            (work / "found_plans").mkdir()
+        else:
+            search = (f"kstar({heuristic}, k={k}, find_unordered_plans=false, "
+                      f"dump_plan_files=false, json_file_to_dump=plans.json)")
         build = _build_dir()
         deadline = time.monotonic() + timeout_s
         # The doubling loop asks the same question with a larger k: translate it once.
@@ -171,6 +201,13 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
             out += log
         plans_file = work / "plans.json"
         plans: list[PlannerPlan] = []
+        if one:
+            found = work / "found_plans" / "sas_plan"
+            if found.is_file():
+                plans.append(_sas_plan(found.read_text()))
+            elif code not in (0, 11, 12):
+                raise PlannerError(f"planner failed (exit {code}):\n{out[-2000:]}")
+            return PlannerResult(tuple(plans), False, out)
         if plans_file.is_file() and plans_file.stat().st_size:
             for p in json.loads(plans_file.read_text())["plans"]:
                 acts = tuple(tuple(a.strip("()").split()) for a in p["actions"])
@@ -179,6 +216,21 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
             # 11/12: the task is unsolvable or the search space was exhausted.
             raise PlannerError(f"top-k planner failed (exit {code}):\n{out[-2000:]}")
     return PlannerResult(tuple(plans), len(plans) < k, out)
+
+
+def _sas_plan(text: str) -> PlannerPlan:
+    """Fast Downward's plan file: one `(name arg ...)` a line, then `; cost = C ...`. The
+    goal operator its translator adds for a complex goal is not an action."""
+    acts, cost = [], None
+    for line in text.splitlines():
+        line = line.strip()
+        if line.startswith("("):
+            act = tuple(line.strip("()").split())
+            if act and not act[0].startswith("__"):
+                acts.append(act)
+        elif line.startswith("; cost ="):
+            cost = float(line.split("=")[1].split()[0])
+    return PlannerPlan(float(len(acts)) if cost is None else cost, tuple(acts))
 
 
 DIR_PREFIX = "treetamp-kstar-"        # + the owner's pid + "-" + tempfile's suffix
