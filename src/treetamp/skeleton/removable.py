@@ -73,6 +73,9 @@ class Removal:
                 else:
                     static.add(f)
         self.static = frozenset(static)
+        # The static facts indexed once; a state's index is a copy sharing their sets
+        # (FactIndex.copy): rebuilding it per state was most of `reduce` on sorting 20.
+        self._static = FactIndex(self.static)
         self._links = {a.name: _links(a) for a in domain.actions}
         heads = {ax.head.predicate for ax in domain.axioms}
         self._reads_derived = {a.name: any(isinstance(x, Atom) and x.predicate in heads
@@ -88,11 +91,12 @@ class Removal:
         key = (state, tuple(assumed), derived)
         got = self._memo.get(key)
         if got is None:
-            facts = set(state) | self.static | set(assumed)
+            got = self._with(state)
+            for f in assumed:
+                got.add(f)
             for f, reads, then in self.conditional:
                 if frozenset(g for g in state if g[0] in reads) == then:
-                    facts.add(f)
-            got = FactIndex(facts)
+                    got.add(f)
             if derived:
                 got = derive(self.domain.axioms, got, self.objects)
             self._memo[key] = got
@@ -106,10 +110,15 @@ class Removal:
         return holds(act.precondition, self._facts(state, assumed, self._reads_derived[act.name]),
                      self.objects, subst)
 
+    def _with(self, state: frozenset) -> FactIndex:
+        got = self._static.copy()
+        for f in state:
+            got.add(f)
+        return got
+
     def _apply(self, step: ActionStep, state: frozenset) -> frozenset:
-        nxt = successor(self.domain, step.action, step.args, FactIndex(set(state) | self.static),
-                        self.objects)
-        return frozenset(f for f in nxt.all() if f[0] in self.fluent)
+        nxt = successor(self.domain, step.action, step.args, self._with(state), self.objects)
+        return frozenset(f for p in self.fluent for f in nxt.by_pred.get(p, ()))
 
     def reaches(self, steps: Sequence[ActionStep]) -> bool:
         state = self.init
