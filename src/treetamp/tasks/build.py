@@ -75,7 +75,9 @@ def robot_problem(spec, task: Task, robot: "R.Robot") -> RobotProblem:
         tiers = tiers[1:]
 
     def parse(placeable):
-        text = R.problem_text(spec, domain.name, placeable, extra)
+        # Boxes nothing names get (Graspable B) in the last tier only (robot.goal_boxes).
+        only = R.goal_boxes(spec, placeable, extra) if len(tiers) > 1 and placeable is not tiers[-1] else None
+        text = R.problem_text(spec, domain.name, placeable, extra, graspable=only)
         try:
             return parse_problem(text, domain, f"{spec.name} ({task.name} problem)", sfile)
         except InputError as exc:

@@ -150,6 +150,21 @@ def placements(spec, aside: bool) -> dict[str, tuple[str, ...]]:
     return {b: tuple(v) for b, v in out.items()}
 
 
+def goal_boxes(spec, placeable: dict[str, tuple[str, ...]], extra: tuple[str, ...]) -> frozenset[str] | None:
+    """The boxes a plan without setting anything aside can use: those the goal, a placement
+    or a task fact names; None (every box) where stacks stand (taking a box off one is a
+    move of a box no goal names). The first tier gives only these (Graspable B): a box it
+    may pick but nowhere set down can only end a plan holding it, so no plan loses a box;
+    the optimistic problem of 3 targets among 50 boxes shrinks from every box's grasps,
+    bases and motions (Fast Downward's translation 5.8 of K*'s 7.1 s) to the targets'."""
+    if has_stacks(spec):
+        return None
+    boxes = {b.name for b in spec.boxes}
+    named = {a for f in parse_goal(spec.goal) for a in f[1:] if a in boxes} | set(placeable)
+    words = {w.strip("()") for f in extra for w in f.split()}
+    return frozenset(named | (words & boxes))
+
+
 def _table_below(spec, box) -> str:
     """The table (or obstacle, floor) a box stands on, through the boxes of its stack."""
     names = {b.name: b for b in spec.boxes}
@@ -161,9 +176,10 @@ def _table_below(spec, box) -> str:
 
 
 def problem_text(spec, domain_name: str = "pick", placeable: dict[str, tuple[str, ...]] | None = None,
-                 extra: tuple[str, ...] = ()) -> str:
+                 extra: tuple[str, ...] = (), graspable: frozenset[str] | None = None) -> str:
     """The problem of a scene: boxes at their initial poses, the robot at q0, a
-    (Placeable BOX SURFACE) fact for each place a box may be set down, and `extra` facts."""
+    (Placeable BOX SURFACE) fact for each place a box may be set down, and `extra` facts.
+    `graspable`: the boxes that get (Graspable B) (default: every box)."""
     placeable = placeable or {}
     # (AtPose B p-B) goals: B may be set down where it started (put back after moving it).
     back = {f[1] for f in parse_goal(spec.goal) if f[0] == "atpose"}
@@ -173,8 +189,9 @@ def problem_text(spec, domain_name: str = "pick", placeable: dict[str, tuple[str
     for b in spec.boxes:
         p = initial_pose_name(b.name)
         objects += [b.name, p]
-        facts += [f"(Graspable {b.name})", f"(Pose {b.name} {p})", f"(AtPose {b.name} {p})",
-                  f"(Supported {b.name} {p} {b.on})"]
+        if graspable is None or b.name in graspable:
+            facts.append(f"(Graspable {b.name})")
+        facts += [f"(Pose {b.name} {p})", f"(AtPose {b.name} {p})", f"(Supported {b.name} {p} {b.on})"]
         bottom = spec.bottom(b)
         facts += [f"(Supported {b.name} {p} {r.name})" for r in spec.regions
                   if r.on == b.on and on_problem(spec, b.name, b.pose[0], b.pose[1], bottom, b.pose[2],
