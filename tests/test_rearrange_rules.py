@@ -2,6 +2,7 @@
 skeleton tiers, axioms a goal never needs, placements, the scene the policy sees."""
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import replace
 
@@ -275,7 +276,7 @@ def test_targeted_questions_ask_for_each_blamed_fact_and_for_all_of_them_once():
     def question(domain, streams, p, obstructions):
         asked.append(tuple(sorted(o.fact for o in obstructions)))
         return SimpleNamespace(problem=p, domain=None, streams=None, renames={})
-    src._ask = lambda p, k, max_ask=2000, domain=None, streams=None: SimpleNamespace(skeletons=[])
+    src._ask = lambda p, k, max_ask=2000, domain=None, streams=None, **kw: SimpleNamespace(skeletons=[])
     src.problem = SimpleNamespace(domain=None, streams=None)
     orig, S.question = S.question, question
     try:
@@ -364,3 +365,16 @@ def test_the_learned_policy_ranks_placements_without_room_for_the_hand_last():
     finally:
         world.held = None
         world.close()
+
+
+def test_the_room_round_a_placement_is_the_nearest_gap_however_the_boxes_stand():
+    from treetamp.heuristics.scene_now import _room
+    from treetamp.world.geometry import Solid, gap
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        me = Solid("me", *rng.uniform(-0.5, 0.5, 2), rng.uniform(-3, 3), *rng.uniform(0.01, 0.06, 2), 0, 0)
+        others = [Solid(f"o{i}", *rng.uniform(-0.6, 0.6, 2), rng.uniform(-3, 3), *rng.uniform(0.01, 0.1, 2), 0, 0)
+                  for i in range(int(rng.integers(0, 25)))]
+        want = min((gap(me, o) for o in others), default=1.0)
+        assert _room(me, others, math.hypot(me.hx, me.hy)) == want

@@ -75,6 +75,24 @@ def _support(spec, standing, b: Box, x: float, y: float, bottom: float) -> str:
     return under.name if under else b.on
 
 
+def _room(me: Solid, others: list[Solid], radius: float) -> float:
+    """min(gap(me, o) for o in others) (1.0 with none), visiting the others nearest first
+    and stopping where no farther one can be nearer. gap is the largest separation along
+    the four rectangle axes; of two orthogonal ones one sees at least d / sqrt(2) of the
+    centres' distance d, and each rectangle projects to at most its circumradius, so
+    gap >= d / sqrt(2) - r_me - r_o (a filled table: 20 boxes x 128 seeds per ranking)."""
+    if not others:
+        return 1.0
+    best = math.inf
+    bounds = sorted((math.hypot(o.x - me.x, o.y - me.y) / math.sqrt(2) - radius - math.hypot(o.hx, o.hy), k)
+                    for k, o in enumerate(others))
+    for lower, k in bounds:
+        if lower >= best:
+            break
+        best = min(best, gap(me, others[k]))
+    return best
+
+
 def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> np.ndarray:
     """(n,) preference for each placement seed of box `obj` on `surface` (0: never).
 
@@ -90,6 +108,7 @@ def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> n
               for o in list(spec.boxes) + list(spec.obstacles)
               if o.name != obj and o.on == table]
     aside = surface == table
+    radius = math.hypot(sx, sy) / 2
     out = np.zeros(len(seeds))
     for i, seed in enumerate(seeds):
         got = placement_from_seed(spec, obj, surface, seed, size)
@@ -97,7 +116,7 @@ def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> n
             continue
         x, y, _, yaw = got
         me = Solid(obj, x, y, yaw, sx / 2, sy / 2, 0.0, 0.0)
-        room = min((gap(me, o) for o in others), default=1.0)
+        room = _room(me, others, radius)
         if room <= 0.01:
             continue
         if aside:
