@@ -122,3 +122,24 @@ def test_ik_reliable_on_reachable_poses(world):
         solved += 1
     world.sync()
     assert solved >= 98
+
+
+def test_self_motion_reaches_the_same_pose_with_the_elbow_elsewhere(world):
+    """ik.self_motion: every solution it gives puts the tool point where the first one does
+    (to the solver's tolerance) with other joint values, the elbow moved round its circle."""
+    rng = np.random.default_rng(5)
+    moved = 0
+    for _ in range(20):
+        q = rng.uniform(world.model.lower, world.model.upper)
+        target, _, _ = world.chain.fk(q)
+        first = world.ik.solve(target, rng, first=[R.READY], restarts=40)
+        if first is None:
+            continue
+        for res in world.ik.self_motion(target, first.q):
+            tip, _, _ = world.chain.fk(np.array(res.q))
+            assert np.linalg.norm(tip[:3, 3] - target[:3, 3]) < 1e-3
+            assert np.linalg.norm(rotation_error(target[:3, :3], tip[:3, :3])) < math.radians(0.5)
+            elbow = world.chain.fk(np.array(res.q))[2][3]       # the 4th joint's position
+            if np.linalg.norm(np.array(elbow) - np.array(world.chain.fk(np.array(first.q))[2][3])) > 0.02:
+                moved += 1
+    assert moved >= 10

@@ -282,10 +282,7 @@ class PickStreams:
         alone: dict[str, int] = {}          # boxes that alone stood in a solution's way
         before = ik.solves
         try:
-            for seed in ik.seeds(rng, first=(R.READY, w.arm), restarts=IK_RESTARTS):
-                res = ik.solve_once(t_grasp, seed)
-                if res is None:
-                    continue
+            for res in self._solutions(ik, t_grasp, base, obj, fingers, rng):
                 solved += 1
                 hit = self.cc.check(base, res.q, ignore=(obj,), fingers=fingers)
                 if hit is None and self.placing(obj):
@@ -329,6 +326,19 @@ class PickStreams:
             named = (box, initial_pose_name(box))
         return Failed("collision", f"{solved} solution(s), all in collision; most often with {worst}",
                       culprits=named)
+
+    def _solutions(self, ik, target, base, obj: str, fingers: float, rng):
+        """IK solutions from the restarts; after one that collides, the free ones round its
+        self-motion first (ik.self_motion). sorting20-0-005: most IK failures were 5-9
+        solutions, all with the elbow in the table edge under the strip."""
+        for seed in ik.seeds(rng, first=(R.READY, self.world.arm), restarts=IK_RESTARTS):
+            res = ik.solve_once(target, seed)
+            if res is None:
+                continue
+            yield res
+            if self.cc.check(base, res.q, ignore=(obj,), fingers=fingers) is not None:
+                yield from (r for r in ik.self_motion(target, res.q)
+                            if self.cc.check(base, r.q, ignore=(obj,), fingers=fingers) is None)
 
     # ------------------------------------------------------------ arm motion
     @stream_method("plan-arm-motion")

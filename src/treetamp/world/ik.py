@@ -21,6 +21,7 @@ ROT_TOL = np.radians(0.25)
 ROT_WEIGHT = 0.5        # m per rad: orientation errors count like 50 cm lever arms
 MAX_STEP = 0.8          # rad: tuned on random poses (0.25-0.8 tried; 0.8 fastest, same success)
 DAMPING = 1e-4
+SELF_MOTION = (0.4, -0.4, 0.8, -0.8)   # rad along the null space, nearest first
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,24 @@ class ArmIK:
             q = np.clip(q + dq, self.lower, self.upper)
         self.iterations += max_iter
         return None
+
+    def self_motion(self, target: np.ndarray, q, steps: Iterable[float] = SELF_MOTION
+                    ) -> Iterator[IKResult]:
+        """Other solutions for the same target along the arm's self-motion from solution q:
+        a step of each size along the Jacobian's null space (one dimension on a 7-joint arm:
+        the elbow swinging round the shoulder-wrist line), pulled back onto the target.
+        A solution whose elbow hits a table edge usually has a free one a few tenths of a
+        radian round that circle, which uniform restarts find only by luck."""
+        q = np.asarray(q, dtype=float)
+        _, jac = self.chain.fk_jacobian(q)
+        jac[3:] *= ROT_WEIGHT
+        if jac.shape[1] <= 6:
+            return
+        null = np.linalg.svd(jac)[2][-1]
+        for step in steps:
+            res = self.solve_once(target, q + step * null, max_iter=20)
+            if res is not None:
+                yield res
 
     def seeds(self, rng: np.random.Generator, first: Iterable = (), restarts: int = 20) -> Iterator[np.ndarray]:
         """The given seeds first, then `restarts` uniform draws inside the limits."""
