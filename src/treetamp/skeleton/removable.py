@@ -94,8 +94,12 @@ class Removal:
             got = self._with(state)
             for f in assumed:
                 got.add(f)
+            seen: dict[frozenset, frozenset] = {}     # one pass over the state per reads-set
             for f, reads, then in self.conditional:
-                if frozenset(g for g in state if g[0] in reads) == then:
+                now = seen.get(reads)
+                if now is None:
+                    now = seen[reads] = frozenset(g for g in state if g[0] in reads)
+                if now == then:
                     got.add(f)
             if derived:
                 got = derive(self.domain.axioms, got, self.objects)
