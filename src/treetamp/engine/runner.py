@@ -19,13 +19,14 @@ import copy
 from dataclasses import replace
 from typing import Any, Mapping
 
+from treetamp.engine.actions import ActionSteps, fluent_forall_delete
 from treetamp.engine.budget import Budget, Overrun, StreamTimeout
 from treetamp.engine.globalrng import GlobalGenerators
 from treetamp.engine.kinds import (Failed, Generator, ListFn, OutputArity, Sampler, Test, as_outputs,
                                    repeats)
 from treetamp.engine.problem import Problem
-from treetamp.lang.ast import ForallEffect, FuncTerm, Increase, Literal, subeffects
-from treetamp.lang.semantics import FactIndex, Objects, fact, is_forall_delete, successor
+from treetamp.lang.ast import Increase, Literal, subeffects
+from treetamp.lang.semantics import FactIndex, fact
 from treetamp.search.interfaces import Decision, Failure, Outcome
 from treetamp.skeleton.types import ActionStep, Step, StreamStep, is_placeholder
 
@@ -43,7 +44,7 @@ class _Draws:
         self.failure: tuple[str, str] | None = None      # (reason, detail) that ended it
 
 
-class StreamMapRunner:
+class StreamMapRunner(ActionSteps):
     def __init__(self, problem: Problem, budget: Budget | None = None,
                  generators: GlobalGenerators | None = None) -> None:
         self.p = problem
@@ -60,7 +61,7 @@ class StreamMapRunner:
         self.movable = frozenset(a for f in self._root for a in f[1:])
         self._actions = {a.name: a for a in dom.actions}
         # Plain: literals, costs and universal deletes of fluents (the place-pick guard's).
-        self._plain = {a.name: all(isinstance(e, (Literal, Increase)) or _fluent_forall_delete(
+        self._plain = {a.name: all(isinstance(e, (Literal, Increase)) or fluent_forall_delete(
                                        e, self.fluent_predicates) for e in a.effects)
                        for a in dom.actions}
         self._objects = None
@@ -77,6 +78,10 @@ class StreamMapRunner:
             self._root = (self._root, self.world.save())
 
     # -- the StepRunner contract ----------------------------------------------------------
+    @staticmethod
+    def _why(exc: Exception) -> tuple[str, str]:
+        return _why(exc)
+
     def root_state(self) -> frozenset:
         return self._root
 
@@ -369,83 +374,6 @@ class StreamMapRunner:
         return Outcome(False, failure=Failure(step.name, reason, tuple(step.inputs), detail,
                                               tuple(culprits)), deterministic=deterministic)
 
-    # -- actions --------------------------------------------------------------------------
-    def _action(self, step: ActionStep, bindings, state: frozenset) -> Outcome:
-        act = self._actions[step.action]
-        subst = dict(zip((p.name for p in act.params), step.args))
-        try:
-            cost = self.action_cost(step, bindings)
-        except _CostError as exc:
-            return Outcome(False, failure=Failure(step.action, exc.reason, tuple(step.args), str(exc)),
-                           deterministic=exc.reason != "timeout")
-        facts = state[0] if self.world is not None else state
-        if self._plain[step.action]:
-            adds = {fact(e.atom, subst) for e in act.effects if isinstance(e, Literal) and e.positive}
-            dels = {fact(e.atom, subst) for e in act.effects if isinstance(e, Literal) and not e.positive}
-            for e in act.effects:
-                if isinstance(e, ForallEffect):
-                    dels |= _matching(e, subst, facts)
-            new = frozenset((facts - dels) | adds)
-        else:
-            both = FactIndex(set(facts) | self._static.all())
-            after = successor(self.p.domain, step.action, step.args, both, self._objects_all())
-            new = frozenset(f for f in after.all() if f[0] in self.fluent_predicates)
-        motion = cost if self._action_motion else 0.0
-        if self.world is None:
-            return Outcome(True, state=new, motion_cost=motion, deterministic=True)
-        apply = self.world_actions.get(step.action)
-        if apply is not None:
-            args = [bindings[a] if is_placeholder(a) else self.table.value(a) for a in step.args]
-            try:
-                got = self._user(step.action, apply, *args)
-            except Exception as exc:  # noqa: BLE001 - a broken world update fails this step
-                got = Failed(*_why(exc))
-            if isinstance(got, Failed):
-                return Outcome(False, failure=Failure(step.action, got.reason, tuple(step.args), got.detail,
-                                                      tuple(got.culprits)))
-        return Outcome(True, state=(new, self._save()), motion_cost=motion)
-
-    def _save(self):
-        # Not marked as where the world stands: the step's code ran just before, and a
-        # world's save() need not capture what that code moved for scratch.
-        self._at = None
-        return self.world.save()
-
-    def action_cost(self, step: ActionStep, bindings) -> float:
-        act = self._actions[step.action]
-        subst = dict(zip((p.name for p in act.params), step.args))
-        return sum(self._cost(e.amount, subst, bindings) for e in act.effects
-                   if isinstance(e, Increase) and e.target.name == "total-cost")
-
-    def _cost(self, amount, subst, bindings) -> float:
-        if not isinstance(amount, FuncTerm):
-            return float(amount)
-        if not amount.args:
-            if amount.name in self.p.constant_values:
-                return self.p.constant_values[amount.name]
-        names = tuple(subst.get(a, a) for a in amount.args)
-        values = tuple(bindings[n] if is_placeholder(n) else self.table.value(n) for n in names)
-        key = ("#cost", amount.name) + tuple(map(self.table.name, values))
-        got = self._memo.get(key)
-        if got is None:
-            fn = self.p.costs.get(amount.name)
-            if fn is None:
-                raise _CostError(f"no value for ({amount.name}{''.join(' ' + n for n in names)})")
-            try:
-                got = float(self._user(amount.name, fn, *values))
-            except StreamTimeout as exc:
-                raise _CostError(f"{amount.name}: {exc}", "timeout") from None
-            except Exception as exc:  # noqa: BLE001
-                raise _CostError(f"{amount.name}: {type(exc).__name__}: {exc}") from None
-            self._memo[key] = got
-        return got
-
-    def _objects_all(self) -> Objects:
-        if self._objects is None:
-            self._objects = Objects(self.p.domain.constants + self.p.pddl.objects, self.p.domain.types)
-        return self._objects
-
-
 class _Choices:
     """A list function's answer: its items, and the choices shown to the policy (the items
     themselves when they are single hashable values, else their indices)."""
@@ -476,12 +404,6 @@ class _Error:
         self.text = text
 
 
-class _CostError(Exception):
-    def __init__(self, text: str, reason: str = "cost") -> None:
-        super().__init__(text)
-        self.reason = reason
-
-
 class _ArityError(Exception):
     """A list function's list with an item that is not an output tuple."""
 
@@ -496,21 +418,3 @@ def _why(exc: Exception) -> tuple[str, str]:
 
 
 _MISSING = object()
-
-
-def _fluent_forall_delete(e, fluents) -> bool:
-    return isinstance(e, ForallEffect) and is_forall_delete(e) and all(
-        x.atom.predicate in fluents for x in e.effects)
-
-
-def _matching(e: ForallEffect, subst, facts) -> set:
-    """The facts a universal delete removes: those its literals' patterns match."""
-    out = set()
-    bound = {p.name for p in e.params}
-    for lit in e.effects:
-        pattern = tuple(None if a in bound else subst.get(a, a) for a in lit.atom.args)
-        for f in facts:
-            if f[0] == lit.atom.predicate and all(v is None or v == x for v, x in zip(pattern, f[1:])):
-                out.add(f)
-    return out
-
