@@ -378,3 +378,48 @@ def test_the_room_round_a_placement_is_the_nearest_gap_however_the_boxes_stand()
                   for i in range(int(rng.integers(0, 25)))]
         want = min((gap(me, o) for o in others), default=1.0)
         assert _room(me, others, math.hypot(me.hx, me.hy)) == want
+
+
+GAP_SCENE = """name: two-tables-close
+family: place
+robot: {base: [-1.8, -1.0, 0.0]}
+tables:
+  - {name: table1, center: [0.0, 0.0], size: [2.2, 0.8, 0.7]}
+  - {name: table2, center: [0.0, 0.75], size: [2.2, 0.6, 0.7]}
+obstacles: []
+boxes:
+  - {name: box1, on: table1, pose: [-0.35, 0.0, 0.0], size: [0.05, 0.05, 0.12]}
+regions: []
+goal: (Holding box1)
+"""
+
+
+def test_a_spot_set_aside_with_no_base_clear_of_the_tables_goes_last():
+    """table2 stands 15 cm beyond table1's +y edge, both 2.2 m long: no base fits between
+    them and the reach ring round a spot at that edge ends before the tables do, so it has no
+    base clear of the tables; a spot at the -y edge (open floor) has."""
+    from treetamp.planner import make_policy
+    from treetamp.streams.grasps import make_grasp
+    from treetamp.streams.place import PlaceStreams
+    from treetamp.world.placing import placement_from_seed
+    from treetamp.world.scenario import load_scenario_text
+    from treetamp.world.sim import World
+    from treetamp.world.types import Direction
+
+    spec = load_scenario_text(GAP_SCENE, "gap.yaml")
+    world = World(spec)
+    try:
+        policy = make_policy("learned", world, PlaceStreams(world))
+        world.held = ("box1", make_grasp("box1", Direction.PZ, (0.05, 0.05, 0.12)))
+        seeds = np.random.default_rng(2).random((400, 3))
+        ys = np.array([placement_from_seed(spec, "box1", "table1", s)[1] for s in seeds])
+        xs = np.array([placement_from_seed(spec, "box1", "table1", s)[0] for s in seeds])
+        mid = np.abs(xs) < 0.2
+        near_gap = seeds[(ys > 0.33) & mid][:5]
+        open_side = seeds[(ys < -0.33) & mid][:5]
+        assert len(near_gap) and len(open_side)
+        assert not any(policy._base_room("box1", world.held[1], "table1", s) for s in near_gap)
+        assert all(policy._base_room("box1", world.held[1], "table1", s) for s in open_side)
+    finally:
+        world.held = None
+        world.close()

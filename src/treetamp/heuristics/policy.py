@@ -59,6 +59,8 @@ PLACE_STREAM = "sample-place-pose"
 _RANDOM = RandomPolicy()
 DEFAULT_CANDIDATES = 128
 HAND_CHECKS = 24                 # placements, best first, checked for room for the hand
+BASE_PROBES = 32                 # ring seeds tried per placement for a base clear of the tables
+_BASE_PROBE_SEEDS = np.random.default_rng(0).random((BASE_PROBES, 3))
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
 DETOUR_DISCOUNT = 0.5            # score factor for a base not reachable in a straight line
 DRIVE_STEP = 0.05                # m (and 0.1 rad) between swept footprints of a straight drive
@@ -264,9 +266,28 @@ class LearnedPolicy:
         grasp = held[1]
         positive = [i for i in order if score[i] > 0]
         checked = positive[:HAND_CHECKS]
-        hits = {i for i in checked if self._hand_hits(obj, grasp, surface, seeds[i])}
+        aside = any(t.name == surface for t in self.world.spec.tables)
+        hits = {i for i in checked if self._hand_hits(obj, grasp, surface, seeds[i])
+                or (aside and not self._base_room(obj, grasp, surface, seeds[i]))}
         first = [i for i in positive if i not in hits]
         return [seeds[i] for i in first + [i for i in checked if i in hits] + [i for i in order if score[i] <= 0]]
+
+    def _base_room(self, obj: str, grasp, surface: str, seed) -> bool:
+        """Whether some base of the reach ring round the placement stands clear of the tables
+        and obstacles (BASE_PROBES fixed ring seeds, the footprint in exact 2-D geometry;
+        ~1.5 ms, so asked of spots set aside on a table only, not of goal regions).
+        A spot set aside deep in a table, or at an edge facing another table, has none:
+        nonmonotonic4-0-012 tried 131 bases for 5 such spots, 120 of them in a table."""
+        got = placement_from_seed(self.world.spec, obj, surface, seed)
+        if got is None:
+            return True
+        place = Placement(obj, surface, *got)
+        poses = self.base_seeds_to_poses(obj, grasp, _BASE_PROBE_SEEDS, place)
+        if poses is None:
+            return False
+        if self._floor is None:
+            self._floor = floor_rects(self.world.spec)
+        return not bool(overlaps(poses, self._floor).all())
 
     def _hand_hits(self, obj: str, grasp, surface: str, seed) -> bool:
         got = placement_from_seed(self.world.spec, obj, surface, seed)
