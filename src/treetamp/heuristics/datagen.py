@@ -9,6 +9,7 @@ every finished scene, and a re-run with the same arguments skips them (resumes).
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import multiprocessing as mp
@@ -77,9 +78,22 @@ def _tower_built(spec, index: int, seed: int):
     return replace(spec, name=f"stacked-{seed}-{index:03d}", family="stacked", boxes=tuple(boxes))
 
 
+@functools.lru_cache(maxsize=64)
+def _scenes_cached(family: str, count: int, seed: int) -> tuple:
+    # A worker labels many scenes of a family: generating the family's `count` scenes once per
+    # process, not once per scene (0.2-0.4 s a scene for the standard families: at 250 scenes
+    # ~90 s per 1 s labelling job in clutter).
+    return tuple(scenes_of(family, count, seed))
+
+
+def scene_of(family: str, count: int, seed: int, index: int):
+    """scenes_of(family, count, seed)[index], the list generated once per process."""
+    return _scenes_cached(family, count, seed)[index]
+
+
 def _job(args) -> tuple[str, int, int, float]:
     family, seed, index, count, label_seed, out, n_dense, ik_tries = args
-    spec = scenes_of(family, count, seed)[index]
+    spec = scene_of(family, count, seed, index)
     t0 = time.perf_counter()
     lab = L.label_scene(spec, label_seed, dense=L.DENSE_SWEEP[:n_dense], dense_ik_tries=ik_tries)
     arrays = lab.arrays()
