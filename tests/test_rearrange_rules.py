@@ -330,7 +330,8 @@ def test_the_learned_policy_ranks_placements_without_room_for_the_hand_last():
     edge next to box2 leaves the hand in box2 for every base, so it comes after every
     placement where the hand fits (still offered: the policy never drops an option)."""
     from treetamp.heuristics.scene_now import placement_scores
-    from treetamp.heuristics.policy import HAND_CHECKS
+    from treetamp.heuristics.placement_room import HAND_CHECKS, hand_hits, room_first
+    from treetamp.world.types import Placement
     from treetamp.planner import make_policy
     from treetamp.streams.grasps import make_grasp
     from treetamp.streams.place import PlaceStreams
@@ -349,9 +350,11 @@ def test_the_learned_policy_ranks_placements_without_room_for_the_hand_last():
             world.held = ("box1", make_grasp("box1", d, (0.05, 0.05, 0.12)))
             score = placement_scores(spec, "box1", (0.05, 0.05, 0.12), "tray1", seeds)
             order = np.argsort(-score, kind="stable")
-            ranked = policy._hand_fits_first("box1", "tray1", seeds, order, score)
+            ranked = room_first(world, policy.streams, policy.floor, "box1", "tray1", seeds, order, score)
             assert len(ranked) == len(seeds)                      # nothing dropped
-            hits = [policy._hand_hits("box1", world.held[1], "tray1", s) for s in ranked]
+            hits = [hand_hits(policy.streams, "box1", world.held[1],
+                              Placement("box1", "tray1", *placement_from_seed(spec, "box1", "tray1", s)))
+                    for s in ranked]
             pos = [score[int(np.flatnonzero((seeds == s).all(axis=1))[0])] > 0 for s in ranked]
             ok = [i for i, (h, p) in enumerate(zip(hits, pos)) if p and not h]
             bad = [i for i, (h, p) in enumerate(zip(hits, pos)) if p and h]
@@ -404,7 +407,8 @@ def test_a_spot_set_aside_with_no_base_clear_of_the_tables_goes_last():
     from treetamp.world.placing import placement_from_seed
     from treetamp.world.scenario import load_scenario_text
     from treetamp.world.sim import World
-    from treetamp.world.types import Direction
+    from treetamp.heuristics.placement_room import base_room
+    from treetamp.world.types import Direction, Placement
 
     spec = load_scenario_text(GAP_SCENE, "gap.yaml")
     world = World(spec)
@@ -418,8 +422,12 @@ def test_a_spot_set_aside_with_no_base_clear_of_the_tables_goes_last():
         near_gap = seeds[(ys > 0.33) & mid][:5]
         open_side = seeds[(ys < -0.33) & mid][:5]
         assert len(near_gap) and len(open_side)
-        assert not any(policy._base_room("box1", world.held[1], "table1", s) for s in near_gap)
-        assert all(policy._base_room("box1", world.held[1], "table1", s) for s in open_side)
+        def room(s):
+            place = Placement("box1", "table1", *placement_from_seed(spec, "box1", "table1", s))
+            return base_room(policy.streams, policy.floor, "box1", world.held[1], place)
+
+        assert not any(room(s) for s in near_gap)
+        assert all(room(s) for s in open_side)
     finally:
         world.held = None
         world.close()

@@ -17,7 +17,8 @@ BASE_STREAM, PLACE_STREAM); any other decision gets the random policy's rule.
   cluttered solves slower (docs/ARCHITECTURE.md, heuristics), so it stays. A placement's base
   is scored on the scene with the held box standing at its placement. The ranked list is
   cached per (scene as it stands, target, grasp).
-- Placement seed (continuous): ranked by geometry, not a network (scene_now.placement_scores).
+- Placement seed (continuous): ranked by geometry, not a network (scene_now.placement_scores),
+  the seeds without room for the hand or, set aside, for a base moved last (placement_room.py).
 
 The view of a target is computed per scene as it stands at the node (`scene`: the boxes
 where the branch has put them; nothing moved is the scene file itself, so a session's memo
@@ -44,12 +45,10 @@ from treetamp.heuristics.labels import covered_boxes, in_box_frame, tcp_in_targe
 from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
+from treetamp.heuristics.placement_room import ring_poses, room_first
 from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
 from treetamp.search.policies import RandomPolicy
-from treetamp.streams import ring as RG
-from treetamp.streams.pick import LIFT
-from treetamp.world.placing import placement_from_seed
-from treetamp.world.types import DIRECTIONS, Placement
+from treetamp.world.types import DIRECTIONS
 
 DEFAULT_THRESHOLD = 0.2
 # The decisions the networks were trained for, by stream name (data/pick_stream.pddl).
@@ -58,9 +57,6 @@ BASE_STREAM = "sample-base-position"
 PLACE_STREAM = "sample-place-pose"
 _RANDOM = RandomPolicy()
 DEFAULT_CANDIDATES = 128
-HAND_CHECKS = 24                 # placements, best first, checked for room for the hand
-BASE_PROBES = 32                 # ring seeds tried per placement for a base clear of the tables
-_BASE_PROBE_SEEDS = np.random.default_rng(0).random((BASE_PROBES, 3))
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
 DETOUR_DISCOUNT = 0.5            # score factor for a base not reachable in a straight line
 DRIVE_STEP = 0.05                # m (and 0.1 rad) between swept footprints of a straight drive
@@ -247,58 +243,10 @@ class LearnedPolicy:
             seeds = rng.random((self.candidates, 3))
             score = placement_scores(spec, obj, self.world.sizes[obj], surface, seeds)
             order = np.argsort(-score, kind="stable")
-            ranked = self._ranked[key] = self._hand_fits_first(obj, surface, seeds, order, score)
+            ranked = self._ranked[key] = room_first(self.world, self.streams, self.floor, obj, surface,
+                                                    seeds, order, score)
         s = self.first_untried(key, ranked, tried)
         return s.copy() if s is not None else rng.random(3)
-
-    def _hand_fits_first(self, obj: str, surface: str, seeds: np.ndarray, order, score) -> list[np.ndarray]:
-        """The ranked seeds, those whose placement leaves no room for the hand that holds the
-        box moved after the rest (kept in order: the policy never drops an option).
-
-        The hand's pose at a placement is fixed by the grasp, whatever the base: if the open
-        hand there (or LIFT above, where it comes from) hits a box already set down, every
-        base's IK collides. In sorting 10, 154 of 154 failures were such IK collisions at the
-        place of the 5th-6th box in a strip, each placement tried from ~15 bases. Checked
-        for the best HAND_CHECKS seeds only (a free-floating hand, ~0.2 ms each)."""
-        held = self.world.held
-        if held is None or held[0] != obj:
-            return [seeds[i] for i in order]
-        grasp = held[1]
-        positive = [i for i in order if score[i] > 0]
-        checked = positive[:HAND_CHECKS]
-        aside = any(t.name == surface for t in self.world.spec.tables)
-        hits = {i for i in checked if self._hand_hits(obj, grasp, surface, seeds[i])
-                or (aside and not self._base_room(obj, grasp, surface, seeds[i]))}
-        first = [i for i in positive if i not in hits]
-        return [seeds[i] for i in first + [i for i in checked if i in hits] + [i for i in order if score[i] <= 0]]
-
-    def _base_room(self, obj: str, grasp, surface: str, seed) -> bool:
-        """Whether some base of the reach ring round the placement stands clear of the tables
-        and obstacles (BASE_PROBES fixed ring seeds, the footprint in exact 2-D geometry;
-        ~1.5 ms, so asked of spots set aside on a table only, not of goal regions).
-        A spot set aside deep in a table, or at an edge facing another table, has none:
-        nonmonotonic4-0-012 tried 131 bases for 5 such spots, 120 of them in a table."""
-        got = placement_from_seed(self.world.spec, obj, surface, seed)
-        if got is None:
-            return True
-        place = Placement(obj, surface, *got)
-        poses = self.base_seeds_to_poses(obj, grasp, _BASE_PROBE_SEEDS, place)
-        if poses is None:
-            return False
-        if self._floor is None:
-            self._floor = floor_rects(self.world.spec)
-        return not bool(overlaps(poses, self._floor).all())
-
-    def _hand_hits(self, obj: str, grasp, surface: str, seed) -> bool:
-        got = placement_from_seed(self.world.spec, obj, surface, seed)
-        if got is None:
-            return False
-        x, y, z, yaw = got
-        tcp = self.streams.grasp_matrix(obj, grasp, Placement(obj, surface, x, y, z, yaw))
-        lifted = tcp.copy()
-        lifted[2, 3] += LIFT
-        cc = self.streams.cc
-        return bool(cc.gripper_check(tcp, ignore=(obj,)) or cc.gripper_check(lifted, ignore=(obj,)))
 
     def first_untried(self, key, ranked: Sequence[np.ndarray], tried: Sequence[Any]) -> np.ndarray | None:
         """The best seed of a ranking not in `tried` (compared exactly), or None.
@@ -319,13 +267,14 @@ class LearnedPolicy:
         return ranked[cur.i] if cur.i < len(ranked) else None
 
     def base_seeds_to_poses(self, obj: str, grasp, seeds: np.ndarray, place=None) -> np.ndarray | None:
-        """streams.base_from_seed for many seeds at once: (n, 3) world (x, y, yaw), or None."""
-        ring = self.streams.ring(obj, grasp, place)
-        if ring is None:
-            return None
-        s = np.clip(seeds, 0.0, 1.0)
-        tcp = self.streams.grasp_matrix(obj, grasp, place)
-        return np.stack(RG.base_from_seed(tcp[0, 3], tcp[1, 3], ring, s[:, 0], s[:, 1], s[:, 2], np), axis=1)
+        return ring_poses(self.streams, obj, grasp, seeds, place)
+
+    @property
+    def floor(self):
+        """The floor-standing rectangles of the scene (reach.floor_rects), computed once."""
+        if self._floor is None:
+            self._floor = floor_rects(self.world.spec)
+        return self._floor
 
     def score_bases(self, obj: str, grasp, seeds: np.ndarray, place=None) -> np.ndarray:
         """Predicted probability that sample-base-position and IK succeed, per seed: for a
@@ -348,9 +297,7 @@ class LearnedPolicy:
         """(n,) whether the robot can drive from its current base to each world pose (n, 3) in
         a straight line (x, y and yaw interpolated, as plan-free-motion tries first): the
         footprint at DRIVE_STEP intervals against the floor-standing rectangles."""
-        if self._floor is None:
-            self._floor = floor_rects(self.world.spec)
-        rects = self._floor
+        rects = self.floor
         start = np.asarray(self.world.base, dtype=np.float64)
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         dyaw = (poses[:, 2] - start[2] + math.pi) % (2 * math.pi) - math.pi

@@ -93,7 +93,11 @@ def top_k(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float = 60.0,
         return hit
     if not timeout_s > 0:            # NaN included
         raise PlannerTimeout("top-k planner had no time left")
-    result = _run(domain_pddl, problem_pddl, k, timeout_s, heuristic, in_process=True)
+    return _keep(key, _run(domain_pddl, problem_pddl, k, timeout_s, heuristic, in_process=True))
+
+
+def _keep(key: str, result: PlannerResult) -> PlannerResult:
+    """`result` into plancache under `key` (as `_parse_entry` reads it back); returned."""
     plancache.put(key, {"plans": [[p.cost, [list(a) for a in p.actions]] for p in result.plans],
                         "exhausted": result.exhausted, "output": result.output},
                   value=PlannerResult(result.plans, result.exhausted, result.output, cached=True))
@@ -117,11 +121,7 @@ def one_plan(domain_pddl: str, problem_pddl: str, timeout_s: float = 60.0,
         return hit
     if not timeout_s > 0:
         raise PlannerTimeout("planner had no time left")
-    result = _run(domain_pddl, problem_pddl, 1, timeout_s, "", in_process=True, search=search)
-    plancache.put(key, {"plans": [[p.cost, [list(a) for a in p.actions]] for p in result.plans],
-                        "exhausted": result.exhausted, "output": result.output},
-                  value=PlannerResult(result.plans, result.exhausted, result.output, cached=True))
-    return result
+    return _keep(key, _run(domain_pddl, problem_pddl, 1, timeout_s, "", in_process=True, search=search))
 
 
 def _parse_entry(entry: dict, k: int, one: bool = False) -> PlannerResult | None:
