@@ -3,13 +3,16 @@
     git worktree add /tmp/treetamp-old 8f7aad8      # the code to compare against
     .venv/bin/python benchmarks/compare_solve.py --old /tmp/treetamp-old/src \
         [--families open blocked cluttered unreachable] [--count 20] [--seed 0] [--repeats 1]
+    .venv/bin/python benchmarks/compare_solve.py --old /tmp/treetamp-old/src \
+        --scenes bench/standard/scenes/sorting20 [--count 10]    # scene folders instead
 
 Each side runs in its own long-lived process, as a bench worker does: the old one calls
 `planner.solve` per trial (what its bench did), this checkout solves in a `Session` (what
 its bench does now; `--fresh`: a `planner.solve` per trial too). Trials alternate between
 the two sides, first one then the other, so a change in the machine's load (it swings ~3x
 here) hits both alike. Scenes are written
-to files once, so both sides load the same bytes. Prints, per family and policy, the
+to files once, so both sides load the same bytes. Each side keeps its own K* answer cache
+(a fresh folder), so neither reuses what the other planned. Prints, per family and policy, the
 median of each part of `time_s` and the new/old ratio; `--json FILE` keeps every row.
 """
 from __future__ import annotations
@@ -49,8 +52,9 @@ def worker(side: str, fresh: bool = False) -> None:
         out.flush()
 
 
-def _spawn(side: str, src: str | None, fresh: bool = False) -> subprocess.Popen:
+def _spawn(side: str, src: str | None, cache: Path, fresh: bool = False) -> subprocess.Popen:
     env = dict(os.environ)
+    env["XDG_CACHE_HOME"] = str(cache / side)
     if src:
         env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, __file__, "--worker", side] + (["--fresh"] if fresh else [])
@@ -70,6 +74,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--old", required=False, help="src/ folder of the code to compare against")
     ap.add_argument("--families", nargs="*", default=["open", "blocked", "cluttered", "unreachable"])
+    ap.add_argument("--scenes", nargs="*", metavar="DIR",
+                    help="scene folders (their first --count .yaml files each) instead of --families")
     ap.add_argument("--policies", default="learned,random")
     ap.add_argument("--count", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
@@ -89,15 +95,27 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp(prefix="treetamp-compare-"))
     trials = []
-    for fam in args.families:
-        for i, spec in enumerate(generate_scenes(fam, args.count, args.seed)):
-            path = tmp / f"{spec.name}.yaml"
-            path.write_text(scene_to_yaml(spec))
-            for rep in range(args.repeats):
-                for pol in args.policies.split(","):      # both policies: the same seed
-                    trials.append({"family": fam, "scene": spec.name, "path": str(path), "policy": pol,
-                                   "repeat": rep, "seed": 1000 * rep + i, "time_limit": args.time_limit})
-    sides = {"old": _spawn("old", args.old), "new": _spawn("new", None, args.fresh)}
+    scenes: list[tuple[str, str, Path]] = []        # (family, scene name, file)
+    if args.scenes:
+        args.families = []
+        for d in args.scenes:
+            fam = Path(d).name
+            args.families.append(fam)
+            scenes += [(fam, f.stem, f) for f in sorted(Path(d).glob("*.yaml"))[:args.count]]
+    else:
+        for fam in args.families:
+            for spec in generate_scenes(fam, args.count, args.seed):
+                path = tmp / f"{spec.name}.yaml"
+                path.write_text(scene_to_yaml(spec))
+                scenes.append((fam, spec.name, path))
+    index: dict[str, int] = {}
+    for fam, name, path in scenes:
+        i = index[fam] = index.get(fam, -1) + 1
+        for rep in range(args.repeats):
+            for pol in args.policies.split(","):      # both policies: the same seed
+                trials.append({"family": fam, "scene": name, "path": str(path), "policy": pol,
+                               "repeat": rep, "seed": 1000 * rep + i, "time_limit": args.time_limit})
+    sides = {"old": _spawn("old", args.old, tmp), "new": _spawn("new", None, tmp, args.fresh)}
     rows = []
     try:
         for i, t in enumerate(trials):

@@ -114,6 +114,49 @@ def test_discrete_decision_stops_expanding_in_a_search():
     assert d_node.alive
 
 
+def test_horizon_is_the_next_decision_of_the_same_stream():
+    runner = TableRunner({"d": DISC, "c": CONT, "x": CONT})
+    segs = segment_operators(chain_skeleton(("d", "c", "d", "x")).operators, runner.decision)
+    branch = Branch(chain_skeleton(("d", "c", "d", "x")), segs, 0)
+    # depths: 0 d, 1 c, 2 d, 3 x, 4 the finishing action; none later -> depth_total + 1 = 6
+    assert branch.horizons == (2, 6, 6, 6, 6)
+
+
+def test_discrete_node_tries_another_choice_only_for_a_failure_before_its_horizon():
+    cfg = SearchConfig()
+    runner = TableRunner({"d": DISC, "c": CONT, "x": CONT})
+    skel = chain_skeleton(("d", "c", "d", "x"))
+    branch = Branch(skel, segment_operators(skel.operators, runner.decision), 0)
+    node = Node(id=0, kind="decision", branch=branch, level=0)
+    assert expand_test(node, cfg)                  # no child yet
+    add_child(node, 0.1, alive=True)
+    node.last_end = 3                              # the last descent failed at depth 3 >= 2
+    assert not expand_test(node, cfg)
+    node.last_end = 1                              # ... at depth 1, before the next "d"
+    assert expand_test(node, cfg)
+    node.last_end = None                           # a descent that got stuck: expand
+    assert expand_test(node, cfg)
+    node.last_end = 3
+    node.children[0].alive = False                 # nothing alive: expand whatever the depth
+    assert expand_test(node, cfg)
+
+
+@pytest.mark.parametrize("failing,first_children", [("x", 1), ("c", 3)])
+def test_a_deep_failure_leaves_the_earlier_discrete_choice_alone(failing, first_children):
+    # d -> c -> d -> x: a failure of x (depth 3) is past the first d's horizon (the second d,
+    # depth 2), so only the second d tries its other choices; a failure of c (depth 1) is the
+    # first d's, which tries all three.
+    runner = TableRunner({"d": DISC, "c": CONT, "x": CONT}, {failing: lambda *a: fail("nope")})
+    cfg = SearchConfig(max_continuous_children=None, max_iterations=12)
+    res = search([chain_skeleton(("d", "c", "d", "x"))], runner, RandomPolicy(),
+                 np.random.default_rng(0), cfg)
+    first = res.root.children[0].children[0]
+    assert first.level == 0 and len(first.children) == first_children
+    if failing == "x":
+        second = first.children[0].children[0]
+        assert second.level == 2 and len(second.children) == 3
+
+
 @pytest.mark.parametrize("iterations,children", [(1, 1), (13, 1), (14, 2), (54, 2), (55, 3),
                                                  (121, 3), (122, 4)])
 def test_widening_adds_children_at_the_right_visit_counts(iterations, children):

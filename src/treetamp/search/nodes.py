@@ -9,6 +9,7 @@ last depth, or the failure of a step.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Callable, Iterable, Literal
 
 from treetamp.search.interfaces import Decision, Failure
@@ -63,6 +64,21 @@ class Branch:
         """The paper's depth_i: how many depths a complete binding passes through."""
         return len(self.segments)
 
+    @cached_property
+    def horizons(self) -> tuple[int, ...]:
+        """Per depth: the next depth whose decision is made by the same stream (the next
+        object's grasp direction after this one's), else one past the last depth. A failure
+        before it is this depth's to answer with another choice (search/tree.py)."""
+        out = [self.depth_total + 1] * len(self.segments)
+        seen: dict[str, int] = {}
+        for level in range(len(self.segments) - 1, -1, -1):
+            seg = self.segments[level]
+            if seg.kind == "decision":
+                name = seg.steps[0].name
+                out[level] = seen.get(name, self.depth_total + 1)
+                seen[name] = level
+        return tuple(out)
+
 
 def skeleton_text(skeleton: Skeleton) -> str:
     actions = [str(op) for op in skeleton.operators if isinstance(op, ActionStep)]
@@ -93,6 +109,7 @@ class Node:
     reward: float | None = None         # terminals only
     exhausted: bool = False             # no new child could differ: policy declined / deterministic
     deferred: bool = False              # discrete: the policy pruned the rest until all children die
+    last_end: int | None = None         # branch depth where the last descent through here ended
     on_plan: bool = False               # on the path of the returned plan
     choices: tuple[Any, ...] | None = field(default=None, repr=False)  # a dynamic decision's, once asked
 

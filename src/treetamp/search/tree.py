@@ -45,8 +45,20 @@ def expand_test(node: Node, config: SearchConfig) -> bool:
         return no_alive_child
     assert seg.decision is not None
     if seg.decision.kind == "discrete":
-        return no_alive_child if node.deferred else True
+        if node.deferred or not node.children:
+            return no_alive_child
+        # Another choice only for a failure this choice could have caused: one before the
+        # next decision of the same stream. A sorting branch's failure at its 17th box
+        # otherwise made every earlier box's grasp-direction node, each with untried
+        # choices, rebuild the whole chain below it (98-112 new nodes per iteration).
+        return no_alive_child or _local(node)
     return no_alive_child or widening_allows(len(node.children), node.visits, config.widening_k)
+
+
+def _local(node: Node) -> bool:
+    """Did the last descent through `node` end before its horizon (nodes.Branch.horizons)?"""
+    end = node.last_end
+    return end is None or end < node.branch.horizons[node.level]
 
 
 def least_visited(children: Sequence[Node]) -> Node:
@@ -80,6 +92,8 @@ def refresh(node: Node, config: SearchConfig) -> None:
 
 def backup(path: Sequence[Node], config: SearchConfig) -> None:
     """Back the iteration's reward up its path, deepest first (only these nodes changed)."""
+    end = path[-1].level if path and path[-1].is_terminal else None
     for node in reversed(path):
+        node.last_end = end
         if node.kind != "root":
             refresh(node, config)
