@@ -431,3 +431,46 @@ def test_a_spot_set_aside_with_no_base_clear_of_the_tables_goes_last():
     finally:
         world.held = None
         world.close()
+
+
+def test_a_hand_at_the_edge_of_its_reach_backs_out_by_less():
+    # A top-down hand where the full back-out (APPROACH, 10 cm up) is out of reach but LIFT
+    # (5 cm, how high a box comes in from) is not: the arm still gets out and stows.
+    from treetamp.streams.grasps import APPROACH
+    from treetamp.streams.pick import LIFT
+    from treetamp.streams.place import PlaceStreams
+    from treetamp.engine.kinds import Failed
+    from treetamp.world.sim import World, base_matrix
+    from treetamp.world.types import ArmTraj
+
+    world = World(_spec())
+    try:
+        s = PlaceStreams(world)
+        base = (-2.0, -2.0, 0.0)                   # open floor, away from the tables
+        world.apply_base(base)
+        sx, sy = s.shoulder_xy(base)
+        inv = np.linalg.inv(base_matrix(base))
+        rng = np.random.default_rng(0)
+        top = np.diag([1.0, -1.0, -1.0, 1.0])      # tool z pointing down
+
+        def ik(r, z):
+            t = top.copy()
+            t[:3, 3] = (sx + r, sy, z)
+            return world.ik.solve(inv @ t, rng, restarts=30)
+
+        found = None
+        for r in (0.55, 0.6, 0.65):
+            for z in np.arange(0.7, 1.3, 0.01):
+                q = ik(r, z)
+                if q is not None and ik(r, z + LIFT) is not None and ik(r, z + APPROACH) is None:
+                    found = q
+                    break
+            if found is not None:
+                break
+        assert found is not None, "no pose at the edge of the reach"
+        world.apply_arm(found.q)
+        got = s.stow(base, np.random.default_rng(1))
+        assert isinstance(got, ArmTraj), got
+        assert not isinstance(got, Failed)
+    finally:
+        world.close()

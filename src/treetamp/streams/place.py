@@ -160,8 +160,11 @@ class PlaceStreams(PickStreams):
         back[2, 3] = -APPROACH
         back = tcp @ back
         # Out of a grasp: the box lifted, else slid back along the approach; out of a
-        # placement: the hand backed out the way it came, else raised off the box.
-        exits = (up, back) if holding else (back, up)
+        # placement: the hand backed out the way it came, else raised off the box, else
+        # either by only LIFT (how high the box came in from): at the edge of the reach a
+        # box set down from the top leaves no room for the full back-out (clutter18-0-004:
+        # 46 failed stows at 0.60 m from the shoulder, 0.93 m high).
+        exits = (up, back) if holding else (back, up, _along(tcp, back, LIFT), _along(tcp, up, LIFT))
         ignore = (w.released,) if (w.released and not holding) else ()
         hit = self.cc.check(base, start, fingers=fingers, ignore=ignore)
         if hit:
@@ -274,3 +277,12 @@ class PlaceStreams(PickStreams):
         if isinstance(traj, Failed):
             return traj
         return ArmTraj(stow.path + traj.path[1:], stow.length + traj.length)
+
+
+def _along(start: np.ndarray, end: np.ndarray, distance: float) -> np.ndarray:
+    """The pose `distance` from `start` on the straight line to `end` (same orientation)."""
+    out = end.copy()
+    d = end[:3, 3] - start[:3, 3]
+    n = float(np.linalg.norm(d))
+    out[:3, 3] = start[:3, 3] + (d * (distance / n) if n > 1e-9 else 0.0)
+    return out
