@@ -147,18 +147,49 @@ def test_first_untried_walks_a_shared_ranking_like_a_fresh_scan():
     a foreign seed): the per-node cursor answers what a scan of the whole list answers."""
     from treetamp.heuristics.policy import LearnedPolicy
 
+    from treetamp.heuristics.policy import FRESH_FIRST
+
     pol = LearnedPolicy.__new__(LearnedPolicy)
-    pol._cursors = {}
+    pol._cursors, pol._passed = {}, {}
     rng = np.random.default_rng(3)
     ranked = [rng.random(3) for _ in range(30)]
     nodes: list[list] = [[] for _ in range(4)]
+    passed: set = set()
     for step in range(200):
         tried = nodes[int(rng.integers(len(nodes)))]
         seen = {np.asarray(t, dtype=float).tobytes() for t in tried}
-        want = next((s for s in ranked if s.tobytes() not in seen), None)
+        passed |= seen
+        if tried:
+            want = next((s for s in ranked if s.tobytes() not in seen), None)
+        else:   # a new node: the best seed of the first few that no node has passed
+            want = next((s for s in ranked[:FRESH_FIRST] if s.tobytes() not in passed), ranked[0])
         got = pol.first_untried("k", ranked, tried)
         assert (got is None and want is None) or np.array_equal(got, want), step
         if got is not None and rng.random() < 0.9:
             tried.append(got.copy())                  # the search keeps a copy as the child
         else:
             tried.append(rng.random(3))               # a seed from elsewhere
+
+
+def test_a_new_node_starts_at_a_seed_no_node_has_passed():
+    """A node that asks again passed its seeds; a new node of the same ranking begins at the
+    best seed nobody passed, then walks the ranking in order."""
+    from treetamp.heuristics.policy import FRESH_FIRST, LearnedPolicy
+
+    pol = LearnedPolicy.__new__(LearnedPolicy)
+    pol._cursors, pol._passed = {}, {}
+    ranked = [np.full(3, i / 10.0) for i in range(10)]
+    a: list = []
+    for want in (0, 1, 2):
+        got = pol.first_untried("k", ranked, a)
+        assert np.array_equal(got, ranked[want])
+        a.append(got.copy())
+    b = [pol.first_untried("k", ranked, [])]       # s0, s1 passed by a; s2 only proposed so far
+    assert np.array_equal(b[0], ranked[2])
+    assert np.array_equal(pol.first_untried("k", ranked, b), ranked[0])   # then rank order
+    assert np.array_equal(pol.first_untried("other", ranked, []), ranked[0])  # per ranking
+    c: list = []
+    for i in range(FRESH_FIRST):                   # every one of the first few passed
+        c.append(ranked[i].copy())
+        pol.first_untried("k", ranked, c)
+    assert np.array_equal(pol.first_untried("k", ranked, []), ranked[0])

@@ -141,6 +141,8 @@ def solve_in(world, spec, t0: float, policy: str = "learned", seed: int = 0, tim
         if search_policy is not None and hasattr(search_policy, "close"):
             search_policy.close()
     result = sol.result
+    if sol.removable is not None:
+        sol.removable()        # fills st["removable"]; a report, after the solve's clock
     validated, problems, segments = False, [], []
     if sol.solved and validate:
         check, segments = check_plan(spec, the_task, rp.problem.domain, rp.problem.pddl, sol,

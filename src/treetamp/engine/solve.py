@@ -46,6 +46,10 @@ class Solution:
     stop_reason: str = ""
     tree: Any = field(default=None, repr=False)
     result: Any = field(default=None, repr=False)
+    # A robot plan keeps every action (its motions were planned through them), so how many
+    # are removable is only a report: asked after the solve's clock (`removable()`), it does
+    # not count as planning time (0.4-0.9 s on a 140-action sorting plan).
+    removable: Any = field(default=None, repr=False)
 
     def __bool__(self) -> bool:
         return self.solved
@@ -145,17 +149,19 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
     # go without re-planning a motion and there is no world whose motions assumed them
     # (`removable_dropped`); `removable` counts those the returned plan still holds.
     keep, stats["removable"], stats["removable_dropped"] = range(len(result.plan)), 0, 0
-    try:
-        from treetamp.skeleton.removable import reduce
-
-        kept, found, left = reduce(problem.domain, problem.streams, pddl, result.skeleton)
-        if problem.world is None and len(kept) < len(result.plan):
-            keep = kept
-            stats["removable"], stats["removable_dropped"] = left, found - left
-        else:
-            stats["removable"] = found
-    except Exception:  # noqa: BLE001 - advice about a plan never fails the solve
-        pass
+    removable = None
+    if problem.world is None:
+        got = _reduce(problem, pddl, result.skeleton)
+        if got is not None and len(got[0]) < len(result.plan):
+            keep = got[0]
+            stats["removable"], stats["removable_dropped"] = got[2], got[1] - got[2]
+        elif got is not None:
+            stats["removable"] = got[1]
+    else:
+        def removable() -> int:
+            got = _reduce(problem, pddl, result.skeleton)
+            stats["removable"] = got[1] if got is not None else 0
+            return stats["removable"]
     plan, cost = [], 0.0
     for i in keep:
         step, _args = result.plan[i]
@@ -167,5 +173,15 @@ def solve(problem: Problem, policy: Any = "random", seed: int | None = 0, time_l
         if isinstance(op, StreamStep) and not op.negated:
             facts += [(f[0],) + tuple(value(a) for a in f[1:]) for f in op.certified]
     return Solution(True, plan, cost, stats, failures, facts, result.stop_reason,
-                    tree=lambda: tree_to_dict(result), result=result)
+                    tree=lambda: tree_to_dict(result), result=result, removable=removable)
+
+
+def _reduce(problem: Problem, pddl, skeleton) -> tuple[tuple[int, ...], int, int] | None:
+    """skeleton/removable.reduce, or None when it cannot say."""
+    try:
+        from treetamp.skeleton.removable import reduce
+
+        return reduce(problem.domain, problem.streams, pddl, skeleton)
+    except Exception:  # noqa: BLE001 - advice about a plan never fails the solve
+        return None
 

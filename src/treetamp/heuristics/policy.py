@@ -59,6 +59,7 @@ _RANDOM = RandomPolicy()
 DEFAULT_CANDIDATES = 128
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
 DETOUR_DISCOUNT = 0.5            # score factor for a base not reachable in a straight line
+FRESH_FIRST = 8                  # a new node's first seed: the best unpassed of this many
 DRIVE_STEP = 0.05                # m (and 0.1 rad) between swept footprints of a straight drive
 
 
@@ -90,6 +91,7 @@ class LearnedPolicy:
         self._views: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
         self._cursors: dict[tuple, _Cursor] = {}
+        self._passed: dict[tuple, set[bytes]] = {}     # per ranking: seeds some node widened past
         self._env: dict[tuple, Any] = {}
         self._reach: dict[tuple, np.ndarray] = {}
         self._scenes: dict[tuple, Any] = {}
@@ -253,13 +255,30 @@ class LearnedPolicy:
 
         Several decision nodes (grasp retries) share one ranking; each proposes its own next
         seed. A node's tried list only grows at its end, so each node keeps what it has seen:
-        rebuilding the set per call was 64 us, most of an unreachable target's iterations."""
+        rebuilding the set per call was 64 us, most of an unreachable target's iterations.
+
+        A node that asks again has found its seeds not enough (the search widens a node only
+        after failures below it): they are *passed* for the ranking. A new node of the same
+        ranking (the same box set down in the same scene, below another choice upstream)
+        starts at the best seed of the first FRESH_FIRST that no node has passed, then goes
+        on in rank order: clutter18-0-001 had three placement nodes of one box, each trying
+        the same two spots, whose arm hit the table 48 times."""
+        if not tried:
+            passed = self._passed.get(key)
+            if passed:
+                for s in ranked[:FRESH_FIRST]:
+                    if s.tobytes() not in passed:
+                        return s
+            return ranked[0] if len(ranked) else None
+        passed = self._passed.setdefault(key, set())
         cur = self._cursors.get((key, id(tried[0]))) if tried else None
         if cur is None or cur.first is not tried[0] or len(tried) < cur.n or tried[cur.n - 1] is not cur.last:
             cur = _Cursor(tried[0] if tried else None)
             if tried:
                 self._cursors[(key, id(tried[0]))] = cur
-        cur.seen.update(np.asarray(t, dtype=float).tobytes() for t in tried[cur.n:])
+        fresh = [np.asarray(t, dtype=float).tobytes() for t in tried[cur.n:]]
+        cur.seen.update(fresh)
+        passed.update(fresh)
         if tried:
             cur.n, cur.last = len(tried), tried[-1]
         while cur.i < len(ranked) and ranked[cur.i].tobytes() in cur.seen:
