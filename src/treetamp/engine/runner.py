@@ -25,7 +25,7 @@ from treetamp.engine.globalrng import GlobalGenerators
 from treetamp.engine.kinds import (Failed, Generator, ListFn, OutputArity, Sampler, Test, as_outputs,
                                    repeats)
 from treetamp.engine.problem import Problem
-from treetamp.lang.ast import Increase, Literal, subeffects
+from treetamp.lang.ast import Atom, Increase, Literal, subeffects, subformulas
 from treetamp.lang.semantics import FactIndex, fact
 from treetamp.search.interfaces import Decision, Failure, Outcome
 from treetamp.skeleton.types import ActionStep, Step, StreamStep, is_placeholder
@@ -92,6 +92,11 @@ class StreamMapRunner(ActionSteps):
     def standing(self, state) -> frozenset:
         """The initial fluent facts still true at `state` (what a failure's blame may name)."""
         return (state[0] if self.world is not None else state) & self.root_facts()
+
+    def goal_objects(self) -> frozenset:
+        """The objects the goal names: a step on one of them is never given up as stuck."""
+        return frozenset(a for atom in subformulas(self.p.pddl.goal) if isinstance(atom, Atom)
+                         for a in atom.args if not str(a).startswith("?"))
 
     def pure(self, step: Step) -> bool:
         """Whether the step's answer depends on its inputs alone: a stream without fluents,

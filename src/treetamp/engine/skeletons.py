@@ -22,6 +22,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 from treetamp.engine.targeted import question, rename
+from treetamp.search.blameplan import is_wildcard, matches
 from treetamp.skeleton.generate import SkeletonReport, generate_skeletons
 from treetamp.skeleton.instantiate import SMALL, condition_on_fluents, instantiate
 from treetamp.skeleton.kstar import PlannerTimeout
@@ -163,7 +164,7 @@ class SkeletonSource:
         new = set(refuted) - self._refuted
         if not new or self.budget_ended:
             return []
-        self._refuted |= new
+        self.note_refuted(new)
         self._next_k, self._done = self.k, False
         before = len(self._buffer)
         self.plan_round()
@@ -174,6 +175,15 @@ class SkeletonSource:
         self._buffer[:0] = rest
         return front
 
+    def note_refuted(self, refuted) -> None:
+        """Plan without `refuted` from now on, targeted questions too: one asked before a
+        stuck step was refuted (search/stuck.py) is asked again, since its answer may count
+        on that step (move the blocker nobody can take)."""
+        new = set(refuted) - self._refuted
+        self._refuted |= new
+        if any(is_wildcard(r) for r in new):
+            self._asked.clear()
+
     def _decided(self, domain, streams, pddl) -> tuple:
         """The decided stream instances: the eager tests, and the optimistic instances of
         refuted tests (their placeholders named as the instantiation names them: it is
@@ -181,19 +191,21 @@ class SkeletonSource:
         its makers made)."""
         if not self._refuted:
             return self.decided
-        tests = [r for r in self._refuted if not r.certain]
+        wild = [r for r in self._refuted if is_wildcard(r)]
+        tests = [r for r in self._refuted if not r.certain and not is_wildcard(r)]
         dom, st = condition_on_fluents(domain, streams)
         keys: set = set()
-        for _ in range(3 if tests else 0):
+        for _ in range(3 if tests or wild else 0):
             opt = instantiate(dom, st, pddl, max_levels=self.max_levels,
                               decided=set(self.decided) | keys, deadline=self.deadline)
             found = {(i.stream, i.inputs) for i in opt.instances
-                     if not i.outputs and _refuted(i, opt, tests)}
+                     if (not i.outputs and _refuted(i, opt, tests))
+                     or (i.outputs and any(matches(r, i.stream, i.inputs) for r in wild))}
             if not found - keys:
                 break
             keys |= found
         keys |= {(r.stream, tuple(r.inputs)) for r in self._refuted
-                 if all(isinstance(x, str) for x in r.inputs)}       # generators that gave nothing
+                 if all(isinstance(x, str) for x in r.inputs) and not is_wildcard(r)}   # generators that gave nothing
         return tuple(self.decided) + tuple(sorted(keys))
 
     def targeted(self, blame: Counter) -> list[Skeleton]:
@@ -336,6 +348,9 @@ class Tiers:
 
     def refute(self, refuted) -> list[Skeleton]:
         self._refuted |= set(refuted)
+        for i, other in enumerate(self.sources):
+            if i != self.active and hasattr(other, "note_refuted"):
+                other.note_refuted(refuted)      # the last tier, asked targeted questions early
         src = self.sources[self.active]
         return src.refute(refuted) if hasattr(src, "refute") else []
 

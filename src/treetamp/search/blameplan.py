@@ -32,12 +32,42 @@ class Refutation:
 
 
 
+# A sampled input of a stuck step's pattern (search/stuck.py): any value.
+WILDCARD = "?"
+
+
+def stuck_pattern(step: Step) -> Refutation | None:
+    """A step that makes something from two or more real inputs (an object and where it
+    is) and at least one sample, as a pattern over its samples; None for any other step."""
+    if not isinstance(step, StreamStep) or step.negated or not step.outputs:
+        return None
+    real = [x for x in step.inputs if not is_placeholder(x)]
+    if len(real) < 2 or len(real) == len(step.inputs):
+        return None
+    return Refutation(step.stream, tuple(WILDCARD if is_placeholder(x) else x for x in step.inputs))
+
+
+def is_wildcard(r: Refutation) -> bool:
+    return any(x == WILDCARD for x in r.inputs)
+
+
+def matches(pattern: Refutation, stream: str, inputs) -> bool:
+    """Whether a stream instance (its stream and input names) is one of a stuck pattern's."""
+    inputs = tuple(inputs)
+    return (stream == pattern.stream and len(inputs) == len(pattern.inputs)
+            and all(p == WILDCARD or p == x for p, x in zip(pattern.inputs, inputs)))
+
+
 def refutations_in(skeleton: Skeleton) -> set[Refutation]:
-    """The Refutation patterns of the skeleton's tests (what a refuted pattern demotes)."""
+    """The Refutation patterns of the skeleton's tests and stuck-step patterns of its sampled
+    steps (what a refuted pattern demotes)."""
     plan = Plan(skeleton)
     out = set()
     for op in skeleton.operators:
         r = plan.refutation(op)
+        if r is not None:
+            out.add(r)
+        r = stuck_pattern(op)
         if r is not None:
             out.add(r)
     return out

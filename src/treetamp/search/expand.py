@@ -18,6 +18,7 @@ from treetamp.search.interfaces import Failure, Outcome, Policy, StepRunner
 from treetamp.search.nodes import Branch, Node, NodeKind, Segment, segment_operators, skeleton_text
 from treetamp.search.probe import Prober
 from treetamp.search.reward import reward
+from treetamp.search.stuck import StuckBook
 from treetamp.skeleton.types import Skeleton, Step, StreamStep, is_placeholder
 
 _NOT_STARTED = object()
@@ -82,6 +83,10 @@ class Expander:
         self._reads = getattr(runner, "reads", None)
         # Blame a skeleton's later steps will meet, asked at the root state (search/probe.py).
         self.prober = Prober(runner, self.book, lambda: derive_rng(self._runner_rng))
+        # Sampled steps on an object where it stands that never get through (search/stuck.py);
+        # only with a runner that says what the goal names (a target is never given up).
+        goal = getattr(runner, "goal_objects", None)
+        self.stuck = StuckBook(goal()) if callable(goal) else None
 
     @property
     def blame(self) -> Blame:
@@ -152,6 +157,11 @@ class Expander:
             cost += _clean_cost(outcome.motion_cost)
             repeatable = repeatable and outcome.deterministic
             failure = self._check(step, outcome, bindings)
+            if guided and self.stuck is not None:
+                stuck = self.stuck.ran(step, failure)
+                if stuck is not None:
+                    self.blame.refuted.add(stuck)
+                    self.book.new = True
             if guided and self.book.watching:
                 self.book.ran(step, failure is None, lambda s=state: self._standing_at(s))
             if guided and failure is None and self.book.testing:

@@ -121,7 +121,11 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
     first = None
     if satisficing_first:
         first = one_plan(dom_text, prob_text, timeout_s=timeout_s - (time.perf_counter() - start))
-    satisficed = first is not None and bool(first.plans) and len(first.plans[0].actions) > TARGETED_PLAN_MAX
+    # No plan at all (the satisficing search ran out of space): K* has none either, and
+    # proving it took A* 74 s on clutter18-0-001's "every blocker" question once a blocker
+    # nobody can take was refuted (search/stuck.py).
+    satisficed = first is not None and (first.exhausted or (
+        bool(first.plans) and len(first.plans[0].actions) > TARGETED_PLAN_MAX))
     # Each doubled answer starts again from the cheapest plan: counts and duplicates are
     # per answer, on top of what the report had before this space.
     seen0, rejected0, plans0 = set(builder.seen), Counter(report.rejected), report.plans_seen

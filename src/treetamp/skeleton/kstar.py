@@ -114,9 +114,10 @@ SATISFICING = "lazy_wastar([ff()], w=2, preferred=[ff()])"
 def one_plan(domain_pddl: str, problem_pddl: str, timeout_s: float = 60.0,
              search: str = SATISFICING) -> PlannerResult:
     """One plan, not the cheapest for sure, from the same Fast Downward build (cached as
-    top_k's answers are). `exhausted` is False: a plan found says nothing of the others."""
+    top_k's answers are). `exhausted`: no plan at all, the search space run out (a plan
+    found says nothing of the others)."""
     key = plancache.make_key(planner_id(), "one-plan:" + search, 1, domain_pddl, problem_pddl)
-    hit = plancache.get(key, parse=lambda e: _parse_entry(e, 1, one=True))
+    hit = plancache.get(key, parse=lambda e: _parse_entry(e, 1))
     if hit is not None:
         return hit
     if not timeout_s > 0:
@@ -124,14 +125,14 @@ def one_plan(domain_pddl: str, problem_pddl: str, timeout_s: float = 60.0,
     return _keep(key, _run(domain_pddl, problem_pddl, 1, timeout_s, "", in_process=True, search=search))
 
 
-def _parse_entry(entry: dict, k: int, one: bool = False) -> PlannerResult | None:
+def _parse_entry(entry: dict, k: int) -> PlannerResult | None:
     """A cached answer as a PlannerResult, if it has exactly the shape `top_k` stores: at most
     k plans of a finite, non-negative cost and non-empty actions of non-empty names, and
     `exhausted` as `_run` computes it. None otherwise (the checksum already caught changed
     bytes; this catches an entry some other code wrote under the same format)."""
     plans = entry["plans"]
     if (len(entry) != 3 or type(plans) is not list or len(plans) > k
-            or entry["exhausted"] is not (False if one else len(plans) < k)
+            or entry["exhausted"] is not (len(plans) < k)
             or type(entry["output"]) is not str):
         return None
     out, names = [], set()
@@ -207,7 +208,9 @@ def _run(domain_pddl: str, problem_pddl: str, k: int, timeout_s: float, heuristi
                 plans.append(_sas_plan(found.read_text()))
             elif code not in (0, 11, 12):
                 raise PlannerError(f"planner failed (exit {code}):\n{out[-2000:]}")
-            return PlannerResult(tuple(plans), False, out)
+            # No plan and a search that ended (11, 12: lazy weighted A* with duplicate
+            # detection is complete): the task has none. A timeout raised above instead.
+            return PlannerResult(tuple(plans), not plans, out)
         if plans_file.is_file() and plans_file.stat().st_size:
             for p in json.loads(plans_file.read_text())["plans"]:
                 acts = tuple(tuple(a.strip("()").split()) for a in p["actions"])
