@@ -145,12 +145,9 @@ def test_shipped_models_decide_fast(world):
 def test_first_untried_walks_a_shared_ranking_like_a_fresh_scan():
     """Nodes sharing one ranking, each with a growing tried list (its own proposals, sometimes
     a foreign seed): the per-node cursor answers what a scan of the whole list answers."""
-    from treetamp.heuristics.policy import LearnedPolicy
+    from treetamp.heuristics.rankings import FRESH_FIRST, Rankings
 
-    from treetamp.heuristics.policy import FRESH_FIRST
-
-    pol = LearnedPolicy.__new__(LearnedPolicy)
-    pol._cursors, pol._passed = {}, {}
+    pol = Rankings()
     rng = np.random.default_rng(3)
     ranked = [rng.random(3) for _ in range(30)]
     nodes: list[list] = [[] for _ in range(4)]
@@ -174,10 +171,9 @@ def test_first_untried_walks_a_shared_ranking_like_a_fresh_scan():
 def test_a_new_node_starts_at_a_seed_no_node_has_passed():
     """A node that asks again passed its seeds; a new node of the same ranking begins at the
     best seed nobody passed, then walks the ranking in order."""
-    from treetamp.heuristics.policy import FRESH_FIRST, LearnedPolicy
+    from treetamp.heuristics.rankings import FRESH_FIRST, Rankings
 
-    pol = LearnedPolicy.__new__(LearnedPolicy)
-    pol._cursors, pol._passed = {}, {}
+    pol = Rankings()
     ranked = [np.full(3, i / 10.0) for i in range(10)]
     a: list = []
     for want in (0, 1, 2):

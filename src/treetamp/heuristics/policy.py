@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -46,6 +45,7 @@ from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
 from treetamp.heuristics.placement_room import ring_poses, room_first
+from treetamp.heuristics.rankings import Rankings
 from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
 from treetamp.search.policies import RandomPolicy
 from treetamp.world.types import DIRECTIONS
@@ -59,7 +59,6 @@ _RANDOM = RandomPolicy()
 DEFAULT_CANDIDATES = 128
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
 DETOUR_DISCOUNT = 0.5            # score factor for a base not reachable in a straight line
-FRESH_FIRST = 8                  # a new node's first seed: the best unpassed of this many
 DRIVE_STEP = 0.05                # m (and 0.1 rad) between swept footprints of a straight drive
 
 
@@ -90,8 +89,7 @@ class LearnedPolicy:
         self._memo = views
         self._views: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ranked: dict[tuple, list[np.ndarray]] = {}
-        self._cursors: dict[tuple, _Cursor] = {}
-        self._passed: dict[tuple, set[bytes]] = {}     # per ranking: seeds some node widened past
+        self.rankings = Rankings()        # the decision nodes' walks down the shared rankings
         self._env: dict[tuple, Any] = {}
         self._reach: dict[tuple, np.ndarray] = {}
         self._scenes: dict[tuple, Any] = {}
@@ -230,7 +228,7 @@ class LearnedPolicy:
         ranked = self._ranked.get(key)
         if ranked is None:
             ranked = self._ranked[key] = self.rank_bases(obj, grasp, rng, place)
-        s = self.first_untried(key, ranked, tried)
+        s = self.rankings.first_untried(key, ranked, tried)
         return s.copy() if s is not None else rng.random(3)
 
     def _next_placement(self, step, decision, tried, rng) -> np.ndarray:
@@ -247,43 +245,8 @@ class LearnedPolicy:
             order = np.argsort(-score, kind="stable")
             ranked = self._ranked[key] = room_first(self.world, self.streams, self.floor, obj, surface,
                                                     seeds, order, score)
-        s = self.first_untried(key, ranked, tried)
+        s = self.rankings.first_untried(key, ranked, tried)
         return s.copy() if s is not None else rng.random(3)
-
-    def first_untried(self, key, ranked: Sequence[np.ndarray], tried: Sequence[Any]) -> np.ndarray | None:
-        """The best seed of a ranking not in `tried` (compared exactly), or None.
-
-        Several decision nodes (grasp retries) share one ranking; each proposes its own next
-        seed. A node's tried list only grows at its end, so each node keeps what it has seen:
-        rebuilding the set per call was 64 us, most of an unreachable target's iterations.
-
-        A node that asks again has found its seeds not enough (the search widens a node only
-        after failures below it): they are *passed* for the ranking. A new node of the same
-        ranking (the same box set down in the same scene, below another choice upstream)
-        starts at the best seed of the first FRESH_FIRST that no node has passed, then goes
-        on in rank order: clutter18-0-001 had three placement nodes of one box, each trying
-        the same two spots, whose arm hit the table 48 times."""
-        if not tried:
-            passed = self._passed.get(key)
-            if passed:
-                for s in ranked[:FRESH_FIRST]:
-                    if s.tobytes() not in passed:
-                        return s
-            return ranked[0] if len(ranked) else None
-        passed = self._passed.setdefault(key, set())
-        cur = self._cursors.get((key, id(tried[0]))) if tried else None
-        if cur is None or cur.first is not tried[0] or len(tried) < cur.n or tried[cur.n - 1] is not cur.last:
-            cur = _Cursor(tried[0] if tried else None)
-            if tried:
-                self._cursors[(key, id(tried[0]))] = cur
-        fresh = [np.asarray(t, dtype=float).tobytes() for t in tried[cur.n:]]
-        cur.seen.update(fresh)
-        passed.update(fresh)
-        if tried:
-            cur.n, cur.last = len(tried), tried[-1]
-        while cur.i < len(ranked) and ranked[cur.i].tobytes() in cur.seen:
-            cur.i += 1
-        return ranked[cur.i] if cur.i < len(ranked) else None
 
     def base_seeds_to_poses(self, obj: str, grasp, seeds: np.ndarray, place=None) -> np.ndarray | None:
         return ring_poses(self.streams, obj, grasp, seeds, place)
@@ -351,18 +314,6 @@ class LearnedPolicy:
                 first.append(seeds[i])
                 blocked |= near[i]
         return first + later
-
-
-@dataclass
-class _Cursor:
-    """One decision node's walk down a shared base ranking: the first seed it took (its
-    identity), how much of its tried list was read, the seeds seen, the next index to test."""
-
-    first: Any
-    n: int = 0
-    last: Any = None
-    seen: set = field(default_factory=set)
-    i: int = 0
 
 
 def _object(step) -> str:
