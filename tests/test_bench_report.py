@@ -70,6 +70,20 @@ def test_report_from_synthetic_rows(tmp_path):
         assert f"({png})" in md
 
 
+def test_standard_types_get_the_published_figures_beside_ours(tmp_path):
+    rows = [_row(f"s{i}", "sorting", "learned", 0, i != 0, float(i)) for i in range(4)]
+    rows += [_row("k0", "kitchen", "random", 0, False, 90.0)]
+    _write(tmp_path, rows)
+    md = build_report(tmp_path, plots_too=False).read_text()
+    assert "Khodeir et al. 2023" in md and "not re-run" in md
+    # solved 3 of 4, their times 1, 2, 3 s: mean 2.00, median 2.00
+    assert "| sorting | 66 of 100, 17.0 s | 77 of 100, 21.1 s | – | 3 of 4, 2.00 s (median 2.00 s) |" in md
+    assert "| kitchen | 91 of 100, 19.9 s | 94 of 100, 23.9 s | 0 of 1 | – |" in md
+    (tmp_path / "picks").mkdir()
+    _write(tmp_path / "picks", synthetic_rows())
+    assert "published standard-type" not in build_report(tmp_path / "picks", plots_too=False).read_text()
+
+
 def test_report_of_an_empty_or_missing_folder_is_an_input_error(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nope")]) == 2
     assert "no such bench folder" in capsys.readouterr().err

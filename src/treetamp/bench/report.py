@@ -8,6 +8,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from treetamp.bench import plots, results
+from treetamp.bench.published import published_table
 from treetamp.bench.stats import GroupStats, group, paired_success, paired_times
 from treetamp.errors import InputError
 
@@ -122,6 +123,14 @@ def _failures(families, policies, groups) -> list[str]:
     return out
 
 
+def _generated(cfg: Mapping[str, Any]) -> str:
+    """The generation settings, when some scene was a family name (files and folders are
+    read as they are: --count and --scene-seed did not apply)."""
+    if all(Path(str(s)).exists() or str(s).endswith((".yaml", ".yml")) for s in cfg.get("scenes", [])):
+        return ""
+    return f" (count {cfg.get('count')}, scene seed {cfg.get('scene_seed')})"
+
+
 def _run_lines(run: Mapping[str, Any] | None, n_rows: int) -> list[str]:
     if not run:
         return [f"No run.json: {n_rows} trial rows read.", ""]
@@ -132,8 +141,8 @@ def _run_lines(run: Mapping[str, Any] | None, n_rows: int) -> list[str]:
     lines = [
         f"- trials: {n_rows} of {planned} planned ({run.get('status', '?')}); "
         f"{len(invs)} invocation(s)",
-        f"- scenes: {' '.join(map(str, cfg.get('scenes', [])))} (count {cfg.get('count')}, "
-        f"scene seed {cfg.get('scene_seed')}); policies {', '.join(cfg.get('policies', []))}; "
+        f"- scenes: {' '.join(map(str, cfg.get('scenes', [])))}{_generated(cfg)}; "
+        f"policies {', '.join(cfg.get('policies', []))}; "
         f"{cfg.get('repeats')} repeats; time limit {cfg.get('time_limit')} s; k {cfg.get('k')}",
         f"- command: `{' '.join(map(str, first.get('command', [])))}`",
         f"- machine: {m.get('cpu')} ({m.get('cpus_usable')} usable CPUs, {m.get('memory_gib')} GiB), "
@@ -171,6 +180,9 @@ def build_report(out_dir: str | Path, plots_too: bool = True) -> Path:
               "they frame our numbers, they are not a like-for-like comparison. \"Same trials\": "
               "the policies' times are compared on the (scene, seed) pairs both answered.", ""]
     lines += _paper_table(rows, families, policies, groups)
+    published = published_table(families, policies, groups)
+    if published:
+        lines += ["", "## Beside the published standard-type figures", ""] + published
     if plots_too:
         plots.time_boxplot(families, policies, groups, out / plots.TIME_PNG)
         plots.success_bars(families, policies, groups, out / plots.SUCCESS_PNG)
