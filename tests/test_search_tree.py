@@ -250,3 +250,30 @@ def test_dead_propagates_up_when_nothing_can_expand():
 def test_action_steps_are_transition_steps():
     runner = pick_runner()
     assert runner.decision(ActionStep("pick", ("box1",))) is None
+
+
+def test_a_failure_naming_a_box_set_down_earlier_presses_that_placement():
+    """The pick of box1 fails on box15, set down two depths up: the placement of box15 (a
+    sample on real inputs, box15 first) gets the pressure, not the base sample between; a
+    box the branch never set down presses nothing."""
+    from treetamp.search.expand import Expander
+    from treetamp.search.interfaces import Failure
+    from treetamp.search.tree import PRESSURE
+
+    runner = TableRunner({"sample-place-pose": CONT, "sample-base-position": CONT})
+    ops = (StreamStep("sample-place-pose", ("box15", "blue"), ("#p0",)),
+           StreamStep("sample-base-position", ("box15", "#p0"), ("#q0",)),
+           StreamStep("inverse-kinematics", ("box1", "p-box1", "#q0"), ("#a0",)))
+    skel = Skeleton(actions=(), operators=ops)
+    branch = Branch(skel, segment_operators(ops, runner.decision), 0)
+    place = Node(id=0, kind="decision", branch=branch, level=0, visits=10)
+    base = Node(id=1, kind="decision", branch=branch, level=1, parent=place)
+    ik = Node(id=2, kind="transition", branch=branch, level=2, parent=base)
+    place.children.append(base)
+    cfg = SearchConfig()
+    assert not expand_test(place, cfg)                # 10 visits: no second child yet
+    Expander._press(ik, Failure("inverse-kinematics", "collision", culprits=("box7", "p-box7")))
+    assert place.pressure == 0 and base.pressure == 0
+    Expander._press(ik, Failure("inverse-kinematics", "collision", culprits=("box15", "p-box15")))
+    assert place.pressure == 1 and base.pressure == 0
+    assert widening_allows(1, place.visits + PRESSURE, cfg.widening_k) and expand_test(place, cfg)

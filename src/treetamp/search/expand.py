@@ -171,6 +171,7 @@ class Expander:
                 if outcome.exhausted and seg.kind == "decision":
                     node.exhausted = True      # a generator that stopped: no later draw
                 self.failures.add(failure)
+                self._press(node, failure)
                 r = reward(node.level, node.branch.depth_total, cost, False, self.config)
                 terminal = self._node("terminal", node, branch=node.branch, level=node.level,
                                       bindings=bindings, state=state, motion_cost=cost,
@@ -190,6 +191,24 @@ class Expander:
                 state = outcome.state
         self._attempt_done(node, seg, repeatable)
         return self._advance(node, node.level + 1, bindings, state, cost, choice)
+
+    @staticmethod
+    def _press(node: Node, failure: Failure) -> None:
+        """A failure naming an object this branch set down presses the sample that chose where."""
+        named = set(getattr(failure, "culprits", ()) or ())
+        if not named:
+            return
+        up = node
+        while up is not None and up.kind in ("decision", "transition"):
+            seg = up.segment
+            if (seg is not None and seg.kind == "decision" and seg.decision is not None
+                    and seg.decision.kind == "continuous"):
+                ins = step_inputs(seg.steps[0])
+                if ins and ins[0] in named and not any(is_placeholder(x) for x in ins):
+                    if up is not node:
+                        up.pressure += 1
+                    return
+            up = up.parent
 
     def _read(self, step: Step, standing: frozenset | None) -> frozenset:
         """The standing facts `step` was given as its fluents, if the runner can say (its

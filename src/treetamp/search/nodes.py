@@ -110,6 +110,7 @@ class Node:
     exhausted: bool = False             # no new child could differ: policy declined / deterministic
     deferred: bool = False              # discrete: the policy pruned the rest until all children die
     last_end: int | None = None         # branch depth where the last descent through here ended
+    pressure: int = 0                   # later failures that named what this sample put in place
     on_plan: bool = False               # on the path of the returned plan
     choices: tuple[Any, ...] | None = field(default=None, repr=False)  # a dynamic decision's, once asked
 

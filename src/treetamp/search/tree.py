@@ -9,6 +9,10 @@ from treetamp.search.nodes import Node
 from treetamp.search.ucb import select_ucb
 
 
+# Visits one failure naming a sample's object is worth to that sample's widening.
+PRESSURE = 5
+
+
 def widening_allows(children: int, visits: int, k: float) -> bool:
     """Progressive widening: room for another child while children < sqrt(visits / k)."""
     return children < math.sqrt(visits / k)
@@ -52,7 +56,10 @@ def expand_test(node: Node, config: SearchConfig) -> bool:
         # otherwise made every earlier box's grasp-direction node, each with untried
         # choices, rebuild the whole chain below it (98-112 new nodes per iteration).
         return no_alive_child or _local(node)
-    return no_alive_child or widening_allows(len(node.children), node.visits, config.widening_k)
+    # A failure further down that named what this sample put in place (search/expand.py
+    # `_press`) counts as PRESSURE visits.
+    return no_alive_child or widening_allows(len(node.children), node.visits + PRESSURE * node.pressure,
+                                             config.widening_k)
 
 
 def _local(node: Node) -> bool:
