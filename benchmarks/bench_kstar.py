@@ -120,7 +120,8 @@ def breakdown(args) -> None:
     from treetamp.planner import DATA, scene_problem_text
     from treetamp.skeleton import kstar
     from treetamp.skeleton.fdtranslate import translate_files
-    from treetamp.skeleton.generate import PROBLEM_NAME, guard_goal
+    from treetamp.skeleton.generate import PROBLEM_NAME
+    from treetamp.skeleton.goalform import guard_goal
     from treetamp.skeleton.instantiate import instantiate, optimistic_problem
     from treetamp.skeleton.plans import SkeletonBuilder
     from treetamp.world.generate import generate_scenes

@@ -15,7 +15,8 @@ from treetamp.lang.streams import load_streams
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
 from treetamp.skeleton import generate, kstar, plancache
 from treetamp.skeleton.fdtranslate import translate_files
-from treetamp.skeleton.generate import generate_skeletons, guard_goal, needs_blind, used_axioms
+from treetamp.skeleton.generate import generate_skeletons
+from treetamp.skeleton.goalform import guard_goal, needs_blind, used_axioms
 from treetamp.skeleton.instantiate import instantiate, optimistic_problem
 
 DATA = Path(__file__).parent / "data"

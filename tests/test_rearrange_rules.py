@@ -111,7 +111,7 @@ def test_blame_before_the_last_tier_is_asked_about_when_it_opens():
 def test_the_on_axiom_is_kept_only_for_goals_that_say_on():
     from treetamp.lang.ast import Atom
     from treetamp.tasks.robot import base_files as pick_files
-    from treetamp.skeleton.generate import needs_blind, used_axioms
+    from treetamp.skeleton.goalform import needs_blind, used_axioms
 
     domain, _ = pick_files()
     assert [a.head.predicate.lower() for a in domain.axioms] == ["on"]

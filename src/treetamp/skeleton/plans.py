@@ -153,7 +153,7 @@ class SkeletonBuilder:
                  early_goal: Formula | None = None, early_facts: tuple[Fact, ...] = ()):
         """`early_goal`: what "the goal holds before the last step" means (default: the goal);
         `early_facts`: static facts it reads besides the optimistic state (see
-        generate.real_reading)."""
+        goalform.real_reading)."""
         self.domain, self.streams, self.problem, self.opt = domain, streams, problem, opt
         self.early_goal = problem.goal if early_goal is None else early_goal
         self.early_facts = tuple(early_facts)
