@@ -277,3 +277,26 @@ def test_a_failure_naming_a_box_set_down_earlier_presses_that_placement():
     Expander._press(ik, Failure("inverse-kinematics", "collision", culprits=("box15", "p-box15")))
     assert place.pressure == 1 and base.pressure == 0
     assert widening_allows(1, place.visits + PRESSURE, cfg.widening_k) and expand_test(place, cfg)
+
+
+def test_a_sample_that_fails_on_its_own_presses_nothing_above():
+    """box1's own placement sample lands too near box15 (set down above): that sample's own
+    widening answers it, box15's placement is not pressed. The same name from a later step
+    (box1's IK) still presses it."""
+    from treetamp.search.expand import Expander
+    from treetamp.search.interfaces import Failure
+
+    runner = TableRunner({"sample-place-pose": CONT})
+    ops = (StreamStep("sample-place-pose", ("box15", "sink"), ("#p0",)),
+           StreamStep("sample-place-pose", ("box1", "sink"), ("#p1",)),
+           StreamStep("inverse-kinematics", ("box1", "#p1"), ("#a0",)))
+    skel = Skeleton(actions=(), operators=ops)
+    branch = Branch(skel, segment_operators(ops, runner.decision), 0)
+    place15 = Node(id=0, kind="decision", branch=branch, level=0, visits=3)
+    place1 = Node(id=1, kind="decision", branch=branch, level=1, parent=place15)
+    place15.children.append(place1)
+    occupied = Failure("sample-place-pose", "occupied", culprits=("box15", "p-box15"))
+    Expander._press(place1, occupied, own_sample=True)
+    assert place15.pressure == 0
+    Expander._press(place1, occupied)
+    assert place15.pressure == 1

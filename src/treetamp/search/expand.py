@@ -171,7 +171,7 @@ class Expander:
                 if outcome.exhausted and seg.kind == "decision":
                     node.exhausted = True      # a generator that stopped: no later draw
                 self.failures.add(failure)
-                self._press(node, failure)
+                self._press(node, failure, own_sample=seg.kind == "decision" and step is seg.steps[0])
                 r = reward(node.level, node.branch.depth_total, cost, False, self.config)
                 terminal = self._node("terminal", node, branch=node.branch, level=node.level,
                                       bindings=bindings, state=state, motion_cost=cost,
@@ -193,10 +193,14 @@ class Expander:
         return self._advance(node, node.level + 1, bindings, state, cost, choice)
 
     @staticmethod
-    def _press(node: Node, failure: Failure) -> None:
-        """A failure naming an object this branch set down presses the sample that chose where."""
+    def _press(node: Node, failure: Failure, own_sample: bool = False) -> None:
+        """A failure naming an object this branch set down presses the sample that chose where.
+
+        Not when the failed step is `node`'s own sample (`own_sample`): its own widening
+        answers first. Random placements on kitchen's shared sink otherwise pressed the other
+        box's spot at each near miss (kitchen-demo, random policy: 550 -> 3 093 iterations)."""
         named = set(getattr(failure, "culprits", ()) or ())
-        if not named:
+        if not named or own_sample:
             return
         up = node
         while up is not None and up.kind in ("decision", "transition"):
