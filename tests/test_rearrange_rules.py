@@ -371,16 +371,22 @@ def test_the_learned_policy_ranks_placements_without_room_for_the_hand_last():
 
 
 def test_the_room_round_a_placement_is_the_nearest_gap_however_the_boxes_stand():
-    from treetamp.heuristics.scene_now import _room
+    """scene_now.rooms (every seed against every box at once) equals geometry.gap's
+    minimum to the bit, touching and overlapping boxes included."""
+    from treetamp.heuristics.scene_now import rooms
     from treetamp.world.geometry import Solid, gap
 
     rng = np.random.default_rng(7)
-    for _ in range(300):
-        me = Solid("me", *rng.uniform(-0.5, 0.5, 2), rng.uniform(-3, 3), *rng.uniform(0.01, 0.06, 2), 0, 0)
+    for _ in range(60):
+        mes = [Solid("me", *rng.uniform(-0.5, 0.5, 2), rng.uniform(-3, 3), *rng.uniform(0.01, 0.06, 2), 0, 0)
+               for _ in range(int(rng.integers(0, 6)))]
         others = [Solid(f"o{i}", *rng.uniform(-0.6, 0.6, 2), rng.uniform(-3, 3), *rng.uniform(0.01, 0.1, 2), 0, 0)
                   for i in range(int(rng.integers(0, 25)))]
-        want = min((gap(me, o) for o in others), default=1.0)
-        assert _room(me, others, math.hypot(me.hx, me.hy)) == want
+        want = [min((gap(me, o) for o in others), default=1.0) for me in mes]
+        assert rooms(mes, others).tolist() == want
+    a = Solid("a", 0.0, 0.0, 0.0, 0.05, 0.05, 0, 0)
+    assert rooms([a], [Solid("b", 0.1, 0.0, 0.0, 0.05, 0.05, 0, 0)]).tolist() == [0.0]     # touching
+    assert rooms([a], [Solid("b", 0.3, 0.0, 0.0, 0.05, 0.05, 0, 0)]).tolist() == [gap(a, Solid("b", 0.3, 0.0, 0.0, 0.05, 0.05, 0, 0))]
 
 
 GAP_SCENE = """name: two-tables-close

@@ -32,7 +32,6 @@ from treetamp.heuristics.approach import (APPROACH_HEIGHTS, APPROACH_NONE, APPRO
 from treetamp.streams import grasps as G
 from treetamp.streams import ring as RG
 from treetamp.world import robot as R
-from treetamp.world.geometry import rects_overlap
 from treetamp.world.types import DIRECTIONS, Direction
 
 
@@ -184,25 +183,6 @@ def _rings(geo, bottom: float) -> dict[int, tuple]:
                  sh[i * ng:(i + 1) * ng]) for i, di in enumerate(dirs)}
 
 
-def _overlaps(bases: np.ndarray, rects: np.ndarray, half: float = RC.FOOT_HALF) -> np.ndarray:
-    """reach.overlaps, the same test (geometry.rects_overlap) run only for the pairs whose
-    centres are closer than both circumradii + 5 cm: the others are apart by far more than
-    rounding. With one or two rectangles (a table) the reference's broadcasting is faster."""
-    if len(rects) <= 2:
-        return RC.overlaps(bases, rects, half)
-    out = np.zeros(len(bases), dtype=bool)
-    if len(bases) == 0:
-        return out
-    reach_ = half * math.sqrt(2) + np.hypot(rects[:, 2], rects[:, 3]) + 0.05
-    i, j = np.nonzero(np.hypot(rects[None, :, 0] - bases[:, :1], rects[None, :, 1] - bases[:, 1:2]) <= reach_)
-    if len(i) == 0:
-        return out
-    hit = rects_overlap(rects[j, 0] - bases[i, 0], rects[j, 1] - bases[i, 1], bases[i, 2], half, half,
-                        rects[j, 4], rects[j, 2], rects[j, 3])
-    out[i[hit]] = True
-    return out
-
-
 def _rows(per_direction, n: int = RC.N_GRID) -> np.ndarray:
     return np.repeat(np.asarray(per_direction, dtype=np.float64), n)
 
@@ -226,7 +206,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
     if dirs:
         ng, ny = RC.N_GRID, RC.N_YAWS
         all_bases = np.concatenate([rings[di][0] for di in dirs])
-        free_all = ~_overlaps(all_bases, env.floor)
+        free_all = ~RC.overlaps_near(all_bases, env.floor)
         rows = np.arange(len(all_bases)) if full else np.nonzero(free_all)[0]
         block = rows // ng                                      # each row's direction, as an index into dirs
         h = np.array([bottom + geo[di][0][2] for di in dirs])   # the reference's Python floats, exactly

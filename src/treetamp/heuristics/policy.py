@@ -46,7 +46,7 @@ from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
 from treetamp.heuristics.placement_room import ring_poses, room_first
 from treetamp.heuristics.rankings import Rankings
-from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps, surroundings
+from treetamp.heuristics.reach import candidate_features, floor_rects, grasp_yaw, overlaps_near, surroundings
 from treetamp.search.policies import RandomPolicy
 from treetamp.world.types import DIRECTIONS
 
@@ -292,7 +292,7 @@ class LearnedPolicy:
         t[first + steps] = 1.0
         pts = np.stack([start[0] + t * (poses[owner, 0] - start[0]), start[1] + t * (poses[owner, 1] - start[1]),
                         start[2] + t * dyaw[owner]], axis=1)
-        hit = overlaps(pts, rects)
+        hit = overlaps_near(pts, rects)     # ~9 000 points a call: the near pairs only
         return ~np.bincount(owner, weights=hit, minlength=len(poses)).astype(bool)
 
     def rank_bases(self, obj: str, grasp, rng: np.random.Generator, place=None) -> list[np.ndarray]:

@@ -93,6 +93,25 @@ def overlaps(bases: np.ndarray, rects: np.ndarray, half: float = FOOT_HALF) -> n
     return rects_overlap(rx - bx, ry - by, byaw, half, half, ryaw, hx, hy).any(axis=1)
 
 
+def overlaps_near(bases: np.ndarray, rects: np.ndarray, half: float = FOOT_HALF) -> np.ndarray:
+    """`overlaps`, the same test (geometry.rects_overlap) run only for the pairs whose
+    centres are closer than both circumradii + 5 cm: the others are apart by far more than
+    rounding. With one or two rectangles (a table) the reference's broadcasting is faster."""
+    if len(rects) <= 2:
+        return overlaps(bases, rects, half)
+    out = np.zeros(len(bases), dtype=bool)
+    if len(bases) == 0:
+        return out
+    reach_ = half * math.sqrt(2) + np.hypot(rects[:, 2], rects[:, 3]) + 0.05
+    i, j = np.nonzero(np.hypot(rects[None, :, 0] - bases[:, :1], rects[None, :, 1] - bases[:, 1:2]) <= reach_)
+    if len(i) == 0:
+        return out
+    hit = rects_overlap(rects[j, 0] - bases[i, 0], rects[j, 1] - bases[i, 1], bases[i, 2], half, half,
+                        rects[j, 4], rects[j, 2], rects[j, 3])
+    out[i[hit]] = True
+    return out
+
+
 def ring_candidates(tcp: np.ndarray, bottom: float, d: Direction):
     """Base poses (N, 3) in the target frame on a regular grid of the ring, with their shoulder
     radius (N,) and angle off the face normal (N,); None when no base height reaches the tool."""

@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from treetamp.world.geometry import Solid, gap
+from treetamp.world.geometry import Solid
 from treetamp.world.goals import surface_rect, table_under
 from treetamp.world.placing import placement_from_seed
 from treetamp.world.scenario import Box
@@ -75,22 +75,34 @@ def _support(spec, standing, b: Box, x: float, y: float, bottom: float) -> str:
     return under.name if under else b.on
 
 
-def _room(me: Solid, others: list[Solid], radius: float) -> float:
-    """min(gap(me, o) for o in others) (1.0 with none), visiting the others nearest first
-    and stopping where no farther one can be nearer. gap is the largest separation along
-    the four rectangle axes; of two orthogonal ones one sees at least d / sqrt(2) of the
-    centres' distance d, and each rectangle projects to at most its circumradius, so
-    gap >= d / sqrt(2) - r_me - r_o (a filled table: 20 boxes x 128 seeds per ranking)."""
+def rooms(mes: list[Solid], others: list[Solid]) -> np.ndarray:
+    """(len(mes),) min(gap(me, o) for o in others) per rectangle of `mes` (1.0 with no
+    others), every pair at once: geometry.planar_penetration's corner projections, the same
+    floating-point operations in the same order, so the values are equal to the bit. A
+    filled table asks 128 seeds x 20 boxes per ranking (11 ms one pair at a time)."""
     if not others:
-        return 1.0
-    best = math.inf
-    bounds = sorted((math.hypot(o.x - me.x, o.y - me.y) / math.sqrt(2) - radius - math.hypot(o.hx, o.hy), k)
-                    for k, o in enumerate(others))
-    for lower, k in bounds:
-        if lower >= best:
-            break
-        best = min(best, gap(me, others[k]))
-    return best
+        return np.ones(len(mes))
+    if not mes:
+        return np.zeros(0)
+    ca, aa = _corners_axes(mes)                      # (n, 4, 2), (n, 2, 2)
+    cb, ab = _corners_axes(others)                   # (m, 4, 2), (m, 2, 2)
+    depth = np.full((len(mes), len(others)), np.inf)
+    for k in range(2):
+        for own, other, axis, mine_first in ((ca, cb, aa[:, k], True), (cb, ca, ab[:, k], False)):
+            # Project both rectangles of every pair on the k-th axis of one of them.
+            ox, oy = axis[:, 0][:, None], axis[:, 1][:, None]
+            p_own = own[:, :, 0] * ox + own[:, :, 1] * oy                               # (r, 4)
+            p_other = other[None, :, :, 0] * ox[:, :, None] + other[None, :, :, 1] * oy[:, :, None]
+            lo_own, hi_own = p_own.min(axis=1)[:, None], p_own.max(axis=1)[:, None]    # (r, 1)
+            lo_o, hi_o = p_other.min(axis=2), p_other.max(axis=2)                      # (r, s)
+            d = np.minimum(hi_own, hi_o) - np.maximum(lo_own, lo_o)
+            depth = np.minimum(depth, d if mine_first else d.T)
+    return np.maximum(0.0, -depth).min(axis=1)
+
+
+def _corners_axes(solids: list[Solid]) -> tuple[np.ndarray, np.ndarray]:
+    return (np.array([s.corners() for s in solids], dtype=np.float64),
+            np.array([s.axes() for s in solids], dtype=np.float64))
 
 
 def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> np.ndarray:
@@ -108,15 +120,13 @@ def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> n
               for o in list(spec.boxes) + list(spec.obstacles)
               if o.name != obj and o.on == table]
     aside = surface == table
-    radius = math.hypot(sx, sy) / 2
     out = np.zeros(len(seeds))
-    for i, seed in enumerate(seeds):
-        got = placement_from_seed(spec, obj, surface, seed, size)
-        if got is None:
-            continue
-        x, y, _, yaw = got
-        me = Solid(obj, x, y, yaw, sx / 2, sy / 2, 0.0, 0.0)
-        room = _room(me, others, radius)
+    placed = [(i, placement_from_seed(spec, obj, surface, seed, size)) for i, seed in enumerate(seeds)]
+    placed = [(i, Solid(obj, got[0], got[1], got[3], sx / 2, sy / 2, 0.0, 0.0)) for i, got in placed
+              if got is not None]
+    room_of = rooms([me for _, me in placed], others)
+    for (i, me), room in zip(placed, room_of.tolist()):
+        x, y = me.x, me.y
         if room <= 0.01:
             continue
         if aside:

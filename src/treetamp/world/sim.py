@@ -221,7 +221,7 @@ class World(BulletClient):
         """Move the held object (if any) with the hand of a scratch configuration."""
         if self.held is not None:
             obj, grasp = self.held
-            self.set_body_matrix(obj, self.tcp_matrix(base, arm) @ np.linalg.inv(pose_matrix(*grasp.pose)))
+            self.set_body_matrix(obj, self.tcp_matrix(base, arm) @ _hand_to_object(grasp.pose))
 
     def sync(self) -> None:
         """Put the simulator back at the logical state."""
@@ -262,7 +262,7 @@ class World(BulletClient):
     def detach(self, obj: str) -> None:
         if self.held is None or self.held[0] != obj:
             raise ValueError(f"{obj!r} is not held")
-        m = self.tcp_matrix(self.base, self.arm) @ np.linalg.inv(pose_matrix(*self.held[1].pose))
+        m = self.tcp_matrix(self.base, self.arm) @ _hand_to_object(self.held[1].pose)
         yaw = math.atan2(m[1, 0], m[0, 0])
         self.box_poses[obj] = (float(m[0, 3]), float(m[1, 3]), float(m[2, 3]), yaw)
         # The fingers open just enough to let go: wide open they could touch a neighbour
@@ -297,3 +297,12 @@ class World(BulletClient):
 
     def support_of(self, obj: str) -> str:
         return self.spec.box(obj).on
+
+
+@functools.lru_cache(maxsize=256)
+def _hand_to_object(grasp_pose) -> np.ndarray:
+    """The object in the tool frame of a grasp: every collision check of a held box moves it
+    by this, and inverting it each time was ~8 % of a sorting solve's profile. Read-only."""
+    m = np.linalg.inv(pose_matrix(*grasp_pose))
+    m.flags.writeable = False
+    return m
