@@ -82,12 +82,15 @@ class SkeletonSource:
         self._asked: set[frozenset] = set()      # (fact, before) sets asked about
         self._actions: set[tuple[str, ...]] = set()
         self._buffer: list[Skeleton] = []
-        self._next_k = k
+        self._round: SkeletonReport | None = None     # the round being handed out
+        self._rest = None                 # its skeletons not built yet
+        self._repeats: list[Skeleton] = []
+        self._next_k = self._asked_k = k
         self._done = False
         self._refuted: set = set()        # tests known false on a stream instance's outputs
 
     def _ask(self, pddl, k: int, max_ask: int = 2000, domain=None, streams=None,
-             cheapest_only: bool = False) -> SkeletonReport:
+             cheapest_only: bool = False, lazy: bool = False) -> SkeletonReport:
         """K*'s skeletons for `pddl`; none, and `budget_ended`, when the budget ran out first
         (a cached answer is still served with no time left: it costs nothing)."""
         if self.budget_ended:               # K* ran out of it once: no more questions
@@ -100,7 +103,7 @@ class SkeletonSource:
             rep = generate_skeletons(domain, streams, pddl, k=k, max_levels=self.max_levels,
                                      timeout_s=self.deadline - time.monotonic(),
                                      decided=self._decided(domain, streams, pddl), max_ask=max_ask,
-                                     cheapest_only=cheapest_only)
+                                     cheapest_only=cheapest_only, lazy=lazy)
         except PlannerTimeout:
             self.budget_ended = self._done = True
             rep = SkeletonReport([], planner_calls=1)
@@ -131,29 +134,76 @@ class SkeletonSource:
         return fresh + repeats
 
     def plan_round(self) -> bool:
-        """Plan the next round (k, 2k, ... max_k); False when the space is done."""
+        """Plan the next round (k, 2k, ... max_k); False when the space is done.
+
+        The round's first skeleton is built now, the others as they are handed out
+        (`_pull`): the search opens one or two of a round's k on most problems, and each
+        costs a replay of its plan (~30 ms for sorting's 80 actions)."""
+        self._finish_round()
         if self._done:
             return False
-        rep = self._ask(self.pddl, self._next_k)
-        self._buffer += self._new(rep.skeletons)
+        rep = self._ask(self.pddl, self._next_k, lazy=True)
+        self._round, self._repeats = rep, []
+        self._admit(rep.skeletons)
+        self._rest = rep.rest
+        self._asked_k, self._next_k = self._next_k, min(self._next_k * 2, self.max_k)
+        if self._rest is None:
+            self._end_round()
+        return True
+
+    def _admit(self, skeletons) -> None:
+        """Into the queue unless handed out before; a repeat of an earlier one's actions (the
+        same moves, another stream certifying a fact) waits for the end of its round."""
+        for sk in skeletons:
+            key = tuple(map(str, sk.operators))
+            if key in self._seen:
+                continue
+            self._seen.add(key)
+            acts = tuple(map(str, sk.actions))
+            (self._repeats if acts in self._actions else self._buffer).append(sk)
+            self._actions.add(acts)
+
+    def _pull(self) -> None:
+        """Build the round's next skeleton; at its end, the round's repeats join the queue."""
+        try:
+            sk = next(self._rest, None)
+        except PlannerTimeout:             # a doubled K* question past the budget
+            self.budget_ended = self._done = True
+            sk = None
+        if sk is None:
+            self._end_round()
+        else:
+            self._admit([sk])
+
+    def _end_round(self) -> None:
+        self._rest = None
+        self._buffer += self._repeats
+        self._repeats = []
         # Only K*'s own "no more plans" ends the rounds: generate's stall rule (no new skeleton
         # in the second half of an answer) is a guess that small k's get wrong.
-        if rep.planner_exhausted or self._next_k >= self.max_k:
+        if self._round is not None and (self._round.planner_exhausted or self._asked_k >= self.max_k):
             self._done = True
-        self._next_k = min(self._next_k * 2, self.max_k)
-        return True
+        self._round = None
+
+    def _finish_round(self) -> None:
+        """Build what is left of the round being handed out."""
+        while self._rest is not None:
+            self._pull()
 
     def __iter__(self) -> "SkeletonSource":
         return self
 
     def __next__(self) -> Skeleton:
         while not self._buffer:
-            if not self.plan_round():
+            if self._rest is not None:
+                self._pull()
+            elif not self.plan_round():
                 raise StopIteration
         return self._buffer.pop(0)
 
     def ready(self) -> int:
-        """Skeletons planned and not handed out yet."""
+        """Skeletons planned and not handed out yet (the round being built is finished)."""
+        self._finish_round()
         return len(self._buffer)
 
     def refute(self, refuted) -> list[Skeleton]:
@@ -165,9 +215,11 @@ class SkeletonSource:
         if not new or self.budget_ended:
             return []
         self.note_refuted(new)
+        self._finish_round()
         self._next_k, self._done = self.k, False
         before = len(self._buffer)
         self.plan_round()
+        self._finish_round()
         got = self._buffer[before:]
         del self._buffer[before:]
         # The cheapest go first; the others are the new space's too: ahead of the old ones.
@@ -223,6 +275,9 @@ class SkeletonSource:
         boxes moved for 6 targets). The obstructions of such groups get no question of their
         own (any_of's answers hold theirs), and "all at once" waits for the next call: on a
         large problem every question is a K* call of seconds."""
+        # The round being handed out is built first: its skeletons were planned before these,
+        # and one a question finds again keeps the place it had.
+        self._finish_round()
         out: list[Skeleton] = []
         standing = getattr(blame, "obstructions", None)
         if standing is None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field, replace
-from typing import Collection
+from typing import Collection, Iterator
 
 from treetamp.lang.ast import And, Atom, Domain, Problem, StreamFile
 from treetamp.lang.writer import NameMap, domain_to_pddl, problem_to_pddl
@@ -31,13 +31,17 @@ class SkeletonReport:
     instances: int = 0
     levels: int = 0
     time_s: float = 0.0
+    rest: Iterator[Skeleton] | None = None   # lazy: the skeletons not built yet
 
 
 def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k: int = 10,
                        max_levels: int = 8, max_ask: int = 2000, timeout_s: float = 60.0,
                        decided: Collection[tuple[str, tuple[str, ...]]] = (),
-                       cheapest_only: bool = False) -> SkeletonReport:
+                       cheapest_only: bool = False, lazy: bool = False) -> SkeletonReport:
     """The K cheapest distinct, loopless skeletons (fewer when the plan space runs out).
+
+    `lazy` (a goal with no test, rmmp's GoalState): only the first skeleton is built; the
+    others come from `report.rest`, an iterator that replays K*'s plans as it is pulled.
 
     Top-k planners return the same skeleton under other placeholder names and the same plan
     with loops inserted, so we ask for more plans (doubling) until K survive.
@@ -62,9 +66,19 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
     big = isinstance(problem.goal, And) and len(problem.goal.parts) > GUARD_MAX_PARTS
     pproblem = plain_goal(bound, oproblem) if big else oproblem
     planned = used_axioms(bound, pproblem.goal)
-    _ask_space(report, guard_goal(planned, pproblem), SkeletonBuilder(replayed, streams, problem, opt),
-               constants, k, max_ask, timeout_s, start, satisficing_first=cheapest_only)
     tests = goal_tests(replayed, streams, problem.goal)
+    space = _ask_space(report, guard_goal(planned, pproblem), SkeletonBuilder(replayed, streams, problem, opt),
+                       constants, k, max_ask, timeout_s, start, satisficing_first=cheapest_only)
+    if lazy and not tests:
+        # The first skeleton now, the rest as the caller pulls them (report.rest); the counts
+        # in the report are final once it is exhausted.
+        first = next(space, None)
+        report.skeletons = [first] if first is not None else []
+        report.rest = space if first is not None else None
+        report.time_s = time.perf_counter() - start
+        return report
+    for _ in space:
+        pass
     if report.planner_exhausted and len(report.skeletons) < k and tests:
         # The goal is a test (rmmp's GoalState, unfactored's SatisfiesGoal): optimistically
         # true after the first move, so the guard and the early-goal rule left one plan. Asked
@@ -81,7 +95,8 @@ def generate_skeletons(domain: Domain, streams: StreamFile, problem: Problem, k:
                                      predicates={**planned.predicates, **arities}),
                              replace(oproblem, init=oproblem.init + tuple(Atom(f[0], f[1:]) for f in facts)),
                              guard=goal)
-        _ask_space(report, guarded, builder, constants, k - len(strict), max_ask, timeout_s, start)
+        for _ in _ask_space(report, guarded, builder, constants, k - len(strict), max_ask, timeout_s, start):
+            pass
         report.skeletons = strict + [replace(sk, index=len(strict) + i)
                                      for i, sk in enumerate(report.skeletons)]
     report.time_s = time.perf_counter() - start
@@ -98,9 +113,15 @@ def _in_time(opt, timeout_s: float, start: float) -> None:
 
 def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder: SkeletonBuilder,
                constants: dict, k: int, max_ask: int, timeout_s: float, start: float,
-               satisficing_first: bool = False) -> None:
+               satisficing_first: bool = False) -> Iterator[Skeleton]:
     """Ask K* for plans of the guarded problem, doubling, until k skeletons survive the
-    builder or the space runs out; the report gets the skeletons and the counts.
+    builder or the space runs out; the report gets the skeletons and the counts once an
+    answer is replayed to its end.
+
+    A generator of the skeletons as they are built (a doubled answer yields only those an
+    earlier answer did not): a caller that wants one skeleton now and the rest when the
+    search asks (engine/skeletons.py) stops pulling. A sorting plan of 20 boxes (~80
+    actions) takes ~30 ms to replay and order, and the search opened 1-2 of K*'s 10.
 
     `satisficing_first` (only the cheapest plans are wanted: a targeted question): the
     satisficing search is asked first, and its plan is the answer when it is longer than
@@ -130,6 +151,7 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
     # Each doubled answer starts again from the cheapest plan: counts and duplicates are
     # per answer, on top of what the report had before this space.
     seen0, rejected0, plans0 = set(builder.seen), Counter(report.rejected), report.plans_seen
+    given: set[tuple[str, ...]] = set()
     while True:
         try:
             # The budget bounds the translation too (kstar: PlannerTimeout past it).
@@ -164,6 +186,10 @@ def _ask_space(report: SkeletonReport, guarded: tuple[Domain, Problem], builder:
             else:
                 found.append(out)
                 last_new = i
+                key = tuple(map(str, out.operators))
+                if key not in given:
+                    given.add(key)
+                    yield out
                 if len(found) == k:
                     break
         # Past the loopless plans, K* only returns loops of them. Plans come cheapest first,
