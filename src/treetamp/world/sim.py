@@ -218,10 +218,21 @@ class World(BulletClient):
         p.resetBasePositionAndOrientation(self.bodies[name], pos, quat, physicsClientId=self.cid)
 
     def place_held(self, base, arm) -> None:
-        """Move the held object (if any) with the hand of a scratch configuration."""
+        """Move the held object (if any) with the hand of a scratch configuration.
+
+        The callers set the robot there first (set_robot), so the tool frame is read from
+        the simulator's link state (~6 us) instead of the Python chain (~30 us): it is every
+        collision check of a held box. Another configuration falls back to the chain."""
         if self.held is not None:
             obj, grasp = self.held
-            self.set_body_matrix(obj, self.tcp_matrix(base, arm) @ _hand_to_object(grasp.pose))
+            last = self._sim_robot
+            if (last is not None and last[0] == tuple(map(float, base))
+                    and last[1] == tuple(map(float, arm))):
+                st = p.getLinkState(self.robot, self.model.tcp_link, physicsClientId=self.cid)
+                tcp = pose_matrix(st[4], st[5])
+            else:
+                tcp = self.tcp_matrix(base, arm)
+            self.set_body_matrix(obj, tcp @ _hand_to_object(grasp.pose))
 
     def sync(self) -> None:
         """Put the simulator back at the logical state."""
