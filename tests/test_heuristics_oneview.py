@@ -44,6 +44,8 @@ def test_view_geometry_equals_reference_bit_for_bit():
             free = ref[..., 0] > 0.5
             assert np.array_equal(reach_free, reach) and np.array_equal(grid_free[free], ref[free])
             assert not grid_free[~free].any()
+            alone, none = view_geometry(spec, b.name, full=False, with_grid=False)   # a placement's base ranking
+            assert none is None and np.array_equal(alone, reach)
 
 
 def _reference_maps(spec) -> dict[str, np.ndarray]:

@@ -370,6 +370,33 @@ def test_the_learned_policy_ranks_placements_without_room_for_the_hand_last():
         world.close()
 
 
+def test_the_room_ranking_checks_a_seed_only_when_the_walk_reaches_it():
+    """RoomFirst gives room_first's eager order (positives with room, then the checked ones
+    without, then zero scores; past HAND_CHECKS nothing is checked), checking lazily."""
+    from treetamp.heuristics.placement_room import HAND_CHECKS, RoomFirst
+
+    n = HAND_CHECKS + 6
+    seeds = np.arange(n * 3, dtype=float).reshape(n, 3)
+    score = np.array([0.0 if i % 7 == 3 else 1.0 - i / n for i in range(n)])
+    order = list(np.argsort(-score, kind="stable"))
+    no_room = {1, 2, 5, HAND_CHECKS + 2}         # the last lies past the checks: never looked at
+    asked = []
+
+    def check(i):
+        asked.append(i)
+        return i in no_room
+
+    ranked = RoomFirst(check, seeds, order, score)
+    assert np.array_equal(ranked[0], seeds[0]) and asked == [0]
+    positive = [i for i in order if score[i] > 0]
+    checked = positive[:HAND_CHECKS]
+    want = ([i for i in positive if not (i in no_room and i in checked)]
+            + [i for i in checked if i in no_room] + [i for i in order if score[i] <= 0])
+    assert [int(s[0] // 3) for s in ranked] == want and len(ranked) == n
+    assert sorted(asked) == sorted(checked)
+    assert [int(s[0] // 3) for s in ranked[-3:]] == want[-3:]
+
+
 def test_the_room_round_a_placement_is_the_nearest_gap_however_the_boxes_stand():
     """scene_now.rooms (every seed against every box at once) equals geometry.gap's
     minimum to the bit, touching and overlapping boxes included."""

@@ -183,16 +183,23 @@ def _rings(geo, bottom: float) -> dict[int, tuple]:
                  sh[i * ng:(i + 1) * ng]) for i, di in enumerate(dirs)}
 
 
+def _distinct(increasing: np.ndarray) -> np.ndarray:
+    """The distinct values of an increasing array, without np.unique (whose first call
+    imports numpy.ma: 20 ms)."""
+    return increasing[np.diff(increasing, prepend=-1) != 0]
+
+
 def _rows(per_direction, n: int = RC.N_GRID) -> np.ndarray:
     return np.repeat(np.asarray(per_direction, dtype=np.float64), n)
 
 
 def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
-                  full: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                  full: bool = True, with_grid: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """(reach.target_reach_features(spec, obj), reach.ring_grid(spec, obj)), equal to them.
     full=False leaves the grid's rows of poses whose footprint is not free all zeros: the
     base network never scores them (nn.Models.grid_probs) and reach_features looks at the
-    free poses only, so the policy skips about half of the work."""
+    free poses only, so the policy skips about half of the work. with_grid=False: the reach
+    features alone (None for the grid), as the base ranking of a placement asks for them."""
     box = spec.box(obj)
     env = env if env is not None else RC.surroundings(spec, obj)
     bottom = spec.bottom(box)
@@ -208,6 +215,19 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
         all_bases = np.concatenate([rings[di][0] for di in dirs])
         free_all = ~RC.overlaps_near(all_bases, env.floor)
         rows = np.arange(len(all_bases)) if full else np.nonzero(free_all)[0]
+        if not with_grid:
+            # The reach features read the free poses and the ring's corridors only.
+            ring = _ring_corridors(np.concatenate([rings[di][3] for di in dirs])[::ny],
+                                   np.stack([geo[di][0][:2] for di in dirs]),
+                                   np.array([bottom + geo[di][0][2] for di in dirs]), env,
+                                   _distinct(rows // ny))
+            per = ng // ny
+            for i, di in enumerate(dirs):
+                free_of[di] = free_all[i * ng:(i + 1) * ng]
+                corridors[di] = np.repeat(ring[:, i * per:(i + 1) * per], ny, axis=1)
+            reach = np.concatenate([_reach_rows(size, bottom, geo, rings, free_of, corridors),
+                                    approach_features(size, bottom, env)], axis=1)
+            return reach, None
         block = rows // ng                                      # each row's direction, as an index into dirs
         h = np.array([bottom + geo[di][0][2] for di in dirs])   # the reference's Python floats, exactly
         dz = np.array([bottom + geo[di][0][2] - R.SHOULDER_Z for di in dirs])
@@ -236,9 +256,8 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
         # same to the bit (~65 % of the rows), so are the segments and their results; only
         # the other rows are computed again.
         ring_sh = np.concatenate([rings[di][3] for di in dirs])
-        need = rows // ny                     # increasing: its distinct values without np.unique,
-        need = need[np.diff(need, prepend=-1) != 0]         # whose first call imports numpy.ma (20 ms)
-        ring = _ring_corridors(ring_sh[::ny], np.stack([geo[di][0][:2] for di in dirs]), h, env, need)
+        ring = _ring_corridors(ring_sh[::ny], np.stack([geo[di][0][:2] for di in dirs]), h, env,
+                               _distinct(rows // ny))
         out[:, 7:10] = ring[:, rows // ny].T
         redo = np.nonzero((sx != ring_sh[rows, 0]) | (sy != ring_sh[rows, 1]))[0]
         if len(redo):

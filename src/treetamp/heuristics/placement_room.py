@@ -5,6 +5,8 @@ last option). Geometry only: the free-floating hand of the streams' collision ch
 base footprint against the floor's rectangles in exact 2-D."""
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from treetamp.heuristics.reach import overlaps
@@ -29,7 +31,7 @@ def ring_poses(streams, obj: str, grasp, seeds: np.ndarray, place=None) -> np.nd
 
 
 def room_first(world, streams, floor, obj: str, surface: str, seeds: np.ndarray, order, score
-               ) -> list[np.ndarray]:
+               ) -> Sequence[np.ndarray]:
     """The seeds in `order`, those of the best HAND_CHECKS positive ones without room moved
     after every other positive one (zero scores stay last).
 
@@ -37,24 +39,60 @@ def room_first(world, streams, floor, obj: str, surface: str, seeds: np.ndarray,
     there (or LIFT above, where it comes from) hits a box already set down, every base's IK
     collides (sorting10-0-000: 51 of 56 failures were such IK collisions, most with boxes
     placed earlier in the strip; 36 s -> 3.3 s). A spot set aside on a table also needs a base
-    in its reach ring (`base_room`, ~1.5 ms, so not asked of goal regions)."""
+    in its reach ring (`base_room`, ~1.5 ms, so not asked of goal regions).
+
+    The room of a seed is looked at when the walk down the ranking reaches it (`RoomFirst`):
+    most placements take the first spot, and checking all 24 was ~5 ms a ranking."""
     held = world.held
     if held is None or held[0] != obj:
         return [seeds[i] for i in order]
-    grasp = held[1]
-    positive = [i for i in order if score[i] > 0]
-    checked = positive[:HAND_CHECKS]
     aside = any(t.name == surface for t in world.spec.tables)
-    hits = set()
-    for i in checked:
-        got = placement_from_seed(world.spec, obj, surface, seeds[i])
-        if got is None:
-            continue
-        place = Placement(obj, surface, *got)
-        if hand_hits(streams, obj, grasp, place) or (aside and not base_room(streams, floor, obj, grasp, place)):
-            hits.add(i)
-    first = [i for i in positive if i not in hits]
-    return [seeds[i] for i in first + [i for i in checked if i in hits] + [i for i in order if score[i] <= 0]]
+    return RoomFirst(lambda i: _no_room(world, streams, floor, obj, surface, seeds[i], held[1], aside),
+                     seeds, list(order), score)
+
+
+def _no_room(world, streams, floor, obj: str, surface: str, seed, grasp, aside: bool) -> bool:
+    got = placement_from_seed(world.spec, obj, surface, seed)
+    if got is None:
+        return False
+    place = Placement(obj, surface, *got)
+    return hand_hits(streams, obj, grasp, place) or (aside and not base_room(streams, floor, obj, grasp, place))
+
+
+class RoomFirst(Sequence):
+    """room_first's order as a sequence that checks a seed's room only when an index past
+    it is read. The order it gives is the eager one: the positive seeds with room (every one
+    past the first HAND_CHECKS counts as such), then the checked ones without, then the
+    rest. Its rankings are keyed by the scene as it stands (policy._next_placement), and a
+    node asks with the world at its own state, so a later check sees what an early one did."""
+
+    def __init__(self, no_room, seeds: np.ndarray, order: list, score) -> None:
+        self._no_room, self._seeds = no_room, seeds
+        self._positive = [i for i in order if score[i] > 0]
+        self._rest = [i for i in order if score[i] <= 0]
+        self._checks = min(HAND_CHECKS, len(self._positive))
+        self._first: list[int] = []
+        self._hits: list[int] = []
+        self._looked = 0                  # positives looked at so far
+
+    def __len__(self) -> int:
+        return len(self._positive) + len(self._rest)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[j] for j in range(*k.indices(len(self)))]
+        if k < 0:
+            k += len(self)
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        while len(self._first) <= k and self._looked < len(self._positive):
+            i = self._positive[self._looked]
+            self._looked += 1
+            (self._hits if self._looked <= self._checks and self._no_room(i) else self._first).append(i)
+        if k < len(self._first):
+            return self._seeds[self._first[k]]
+        k -= len(self._first)
+        return self._seeds[self._hits[k] if k < len(self._hits) else self._rest[k - len(self._hits)]]
 
 
 def hand_hits(streams, obj: str, grasp, place: Placement) -> bool:

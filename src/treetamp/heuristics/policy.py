@@ -161,7 +161,7 @@ class LearnedPolicy:
         r = self._reach.get((skey, obj))
         if r is None:
             r = self._reach[(skey, obj)] = view_geometry(spec, obj, self._surroundings(skey, spec, obj),
-                                                          full=False)[0]
+                                                          full=False, with_grid=False)[0]
         return r
 
     # ------------------------------------------------------------ the Policy protocol
