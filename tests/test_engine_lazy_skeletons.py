@@ -8,22 +8,8 @@ from treetamp.engine import Generator, make_problem
 from treetamp.engine.skeletons import SkeletonSource
 from treetamp.skeleton import plans
 from treetamp.skeleton.generate import generate_skeletons
+from tests.test_search_stuck import DOMAIN, STREAMS       # pick any of several blocks
 
-DOMAIN = """
-(define (domain reach)
-  (:requirements :strips)
-  (:predicates (Block ?b) (Pose ?b ?p) (AtPose ?b ?p) (Grasp ?b ?g) (Kin ?b ?p ?g ?q)
-               (Holding ?b) (HandEmpty))
-  (:action pick :parameters (?b ?p ?g ?q)
-    :precondition (and (AtPose ?b ?p) (Kin ?b ?p ?g ?q) (HandEmpty))
-    :effect (and (Holding ?b) (not (AtPose ?b ?p)) (not (HandEmpty)))))
-"""
-STREAMS = """
-(define (stream reach)
-  (:stream grasp :inputs (?b) :domain (Block ?b) :outputs (?g) :certified (Grasp ?b ?g))
-  (:stream ik :inputs (?b ?p ?g) :domain (and (Pose ?b ?p) (Grasp ?b ?g)) :outputs (?q)
-    :certified (Kin ?b ?p ?g ?q)))
-"""
 BLOCKS = ("a", "b", "c", "d")
 
 

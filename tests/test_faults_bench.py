@@ -61,6 +61,59 @@ run_bench(sys.argv[2], cfg, Execution(workers=2, progress=False), trial_fn=held_
 """
 
 
+TERMED = """
+import sys
+from treetamp import entry
+from treetamp.bench.runner import BenchConfig, Execution, run_bench
+from tests.test_faults_bench import held_trial
+entry.install_handlers()
+cfg = BenchConfig(scenes=[sys.argv[1]], policies=["random", "learned"], repeats=2)
+try:
+    run_bench(sys.argv[2], cfg, Execution(workers=2, progress=False), trial_fn=held_trial)
+except KeyboardInterrupt:
+    sys.exit(entry.interrupted())
+"""
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        text = (task / "children").read_text() if (task / "children").exists() else ""
+        found += [int(x) for x in text.split()]
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs /proc")
+def test_sigterm_stops_the_workers_and_keeps_the_finished_trials(tmp_path):
+    """SIGTERM to the bench (not to its workers): its workers stop mid-trial and the rows of
+    the finished trials stay."""
+    scenes = make_scenes(tmp_path / "scenes", ["a0", "a1", "w0"])
+    (scenes / "hold").write_text("")
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.Popen([sys.executable, "-c", TERMED, str(scenes), str(out)], cwd=ROOT, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(results.read_rows(out / "trials.csv")) < 8:
+            assert p.poll() is None, p.stderr.read()
+            time.sleep(0.05)
+        assert len(results.read_rows(out / "trials.csv")) == 8     # a0, a1 done; w0 waits
+        workers = _children(p.pid)
+        assert workers
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 143 and err.strip().splitlines()[-1] == "treetamp: terminated", err
+    time.sleep(0.5)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists()
+             and "Z" not in (Path(f"/proc/{w}/stat").read_text().split()[2:3] or ["Z"])]
+    assert not alive                                 # the w0 trials' workers did not go on
+    assert len(results.read_rows(out / "trials.csv")) == 8
+
+
 def test_one_writer_per_folder_and_a_killed_run_is_marked_on_the_next_start(tmp_path, capsys):
     scenes = make_scenes(tmp_path / "s", ["a0", "a1", "w0"])
     hold = scenes / "hold"

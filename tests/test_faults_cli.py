@@ -223,15 +223,18 @@ def test_ctrl_c_in_the_first_imports_exits_130_with_one_line():
         assert out == ""
 
 
-def test_ctrl_c_while_planning_exits_130_with_one_line():
-    """A real SIGINT delivered inside the solve, through the real entry point."""
-    code = textwrap.dedent("""
+@pytest.mark.parametrize("sig, rc, line", [(signal.SIGINT, 130, "treetamp: interrupted"),
+                                           (signal.SIGTERM, 143, "treetamp: terminated")])
+def test_ctrl_c_or_sigterm_while_planning_exits_with_one_line(sig, rc, line):
+    """A real SIGINT (or `kill PID`, a scheduler's stop) delivered inside the solve, through
+    the real entry point."""
+    code = textwrap.dedent(f"""
         import os, signal, sys, time
         import treetamp.planner
         from treetamp import entry
 
         def solve(*a, **k):
-            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.{sig.name})
             time.sleep(10)
 
         treetamp.planner.solve = solve
@@ -239,7 +242,7 @@ def test_ctrl_c_while_planning_exits_130_with_one_line():
         sys.exit(entry.main())
     """)
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert r.returncode == 130 and r.stderr.strip() == "treetamp: interrupted" and r.stdout == ""
+    assert r.returncode == rc and r.stderr.strip() == line and r.stdout == ""
 
 
 # ---------------------------------------------------------------- 8: scene checks

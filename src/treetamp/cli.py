@@ -1,6 +1,6 @@
 """The `treetamp` command. Exit status: 0 success, 1 no plan within the budget (with reasons),
 2 bad input (one line, found before any planning), 3 an internal error (one line naming a log
-file that holds the traceback), 130 interrupted."""
+file that holds the traceback), 130 interrupted, 143 terminated (SIGTERM)."""
 from __future__ import annotations
 
 import argparse

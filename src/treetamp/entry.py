@@ -4,6 +4,9 @@
   handler also remembers the Ctrl-C, because some code turns the KeyboardInterrupt into
   another exception (numpy's C import reports it as "PyCapsule_Import could not import
   module datetime"): any exception after a Ctrl-C is the interrupt, not a crash.
+- SIGTERM (`kill`, a batch scheduler's stop) ends the same way, exit status 143: the
+  `finally` blocks run, so a bench stops its workers mid-trial and frees its folder (they
+  kept running their trial when the parent died at once).
 - A crash (a bug): exit status 3 and one line on stderr naming a log file that holds the
   traceback (`crash_report`; cli.main uses it for crashes inside a subcommand).
 
@@ -16,15 +19,29 @@ import sys
 import _signal
 
 INTERRUPTED = 130
+TERMINATED = 143
 CRASHED = 3
 KEEP_LOGS = 50
 _sigint_seen = False
+_sigterm_seen = False
 
 
 def _on_sigint(signum, frame):
     global _sigint_seen
     _sigint_seen = True
     raise KeyboardInterrupt
+
+
+def _on_sigterm(signum, frame):
+    global _sigint_seen, _sigterm_seen
+    _sigint_seen = _sigterm_seen = True
+    raise KeyboardInterrupt
+
+
+def install_handlers() -> None:
+    """Ctrl-C and SIGTERM as a KeyboardInterrupt that is remembered (see the module's doc)."""
+    _signal.signal(_signal.SIGINT, _on_sigint)
+    _signal.signal(_signal.SIGTERM, _on_sigterm)
 
 
 def sigint_seen() -> bool:
@@ -34,7 +51,7 @@ def sigint_seen() -> bool:
 
 def main() -> int:
     try:
-        _signal.signal(_signal.SIGINT, _on_sigint)
+        install_handlers()
         from treetamp.cli import main as cli_main
 
         rc = cli_main()
@@ -49,12 +66,18 @@ def main() -> int:
     # Ctrl-C while the interpreter shuts down (threads joined, clients closed) ends the
     # process at once and silently, instead of a traceback from an atexit handler.
     _signal.signal(_signal.SIGINT, _signal.SIG_DFL)
+    _signal.signal(_signal.SIGTERM, _signal.SIG_DFL)
     return rc
 
 
 def interrupted() -> int:
-    """The one line of a Ctrl-C; a second Ctrl-C from here on ends the process silently."""
+    """The one line of a Ctrl-C (or SIGTERM); a second one from here on ends the process
+    silently."""
     _signal.signal(_signal.SIGINT, _signal.SIG_DFL)
+    _signal.signal(_signal.SIGTERM, _signal.SIG_DFL)
+    if _sigterm_seen:
+        print("treetamp: terminated", file=sys.stderr)
+        return TERMINATED
     print("treetamp: interrupted", file=sys.stderr)
     return INTERRUPTED
 

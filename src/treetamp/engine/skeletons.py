@@ -123,6 +123,12 @@ class SkeletonSource:
         """The skeletons not handed out before; those whose actions repeat an earlier one's
         (the same moves, another stream certifying a fact) go after the rest of the batch."""
         fresh, repeats = [], []
+        self._sort(skeletons, fresh, repeats)
+        return fresh + repeats
+
+    def _sort(self, skeletons, fresh: list, repeats: list) -> None:
+        """Each skeleton not handed out before onto `fresh`, or `repeats` when its actions
+        repeat an earlier one's."""
         for sk in skeletons:
             key = tuple(map(str, sk.operators))
             if key in self._seen:
@@ -131,7 +137,6 @@ class SkeletonSource:
             acts = tuple(map(str, sk.actions))
             (repeats if acts in self._actions else fresh).append(sk)
             self._actions.add(acts)
-        return fresh + repeats
 
     def plan_round(self) -> bool:
         """Plan the next round (k, 2k, ... max_k); False when the space is done.
@@ -152,16 +157,8 @@ class SkeletonSource:
         return True
 
     def _admit(self, skeletons) -> None:
-        """Into the queue unless handed out before; a repeat of an earlier one's actions (the
-        same moves, another stream certifying a fact) waits for the end of its round."""
-        for sk in skeletons:
-            key = tuple(map(str, sk.operators))
-            if key in self._seen:
-                continue
-            self._seen.add(key)
-            acts = tuple(map(str, sk.actions))
-            (self._repeats if acts in self._actions else self._buffer).append(sk)
-            self._actions.add(acts)
+        """Into the queue unless handed out before; a repeat waits for the end of its round."""
+        self._sort(skeletons, self._buffer, self._repeats)
 
     def _pull(self) -> None:
         """Build the round's next skeleton; at its end, the round's repeats join the queue."""

@@ -205,7 +205,7 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
     bottom = spec.bottom(box)
     size = tuple(box.size)
     geo = grasp_geometry(size)
-    grid = np.zeros((len(DIRECTIONS), RC.N_GRID, RC.N_CANDIDATE), dtype=np.float32)
+    grid = np.zeros((len(DIRECTIONS), RC.N_GRID, RC.N_CANDIDATE), dtype=np.float32) if with_grid else None
     rings = _rings(geo, bottom)
     dirs = list(rings)
     free_of: dict[int, np.ndarray] = {}
@@ -215,61 +215,14 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
         all_bases = np.concatenate([rings[di][0] for di in dirs])
         free_all = ~RC.overlaps_near(all_bases, env.floor)
         rows = np.arange(len(all_bases)) if full else np.nonzero(free_all)[0]
-        if not with_grid:
-            # The reach features read the free poses and the ring's corridors only.
-            ring = _ring_corridors(np.concatenate([rings[di][3] for di in dirs])[::ny],
-                                   np.stack([geo[di][0][:2] for di in dirs]),
-                                   np.array([bottom + geo[di][0][2] for di in dirs]), env,
-                                   _distinct(rows // ny))
-            per = ng // ny
-            for i, di in enumerate(dirs):
-                free_of[di] = free_all[i * ng:(i + 1) * ng]
-                corridors[di] = np.repeat(ring[:, i * per:(i + 1) * per], ny, axis=1)
-            reach = np.concatenate([_reach_rows(size, bottom, geo, rings, free_of, corridors),
-                                    approach_features(size, bottom, env)], axis=1)
-            return reach, None
-        block = rows // ng                                      # each row's direction, as an index into dirs
-        h = np.array([bottom + geo[di][0][2] for di in dirs])   # the reference's Python floats, exactly
-        dz = np.array([bottom + geo[di][0][2] - R.SHOULDER_Z for di in dirs])
-        tcp = np.stack([geo[di][0] for di in dirs])[block]
-        bases = all_bases[rows]
-        bx, by, yaw = bases[:, 0], bases[:, 1], bases[:, 2]
-        sx, sy = RG.shoulder_of(bx, by, yaw, np)
-        sh = np.stack([sx, sy], axis=1)
-        vx, vy = sx - tcp[:, 0], sy - tcp[:, 1]
-        hd = np.hypot(vx, vy)
-        n0 = np.array([DIRECTIONS[di].normal[0] for di in dirs])[block]
-        n1 = np.array([DIRECTIONS[di].normal[1] for di in dirs])[block]
-        off = np.abs(np.arctan2(n0 * vy - n1 * vx, n0 * vx + n1 * vy))
-        off[np.array([DIRECTIONS[di] is Direction.PZ for di in dirs])[block]] = 0.0
-        bearing = np.arctan2(-vy, -vx) - yaw
-        line = tcp[:, :2] - sh
-        end = tcp[:, :2] - line * np.minimum(1.0, RC.HAND_LENGTH / np.maximum(np.linalg.norm(line, axis=1),
-                                                                               1e-9))[:, None]
-        hr, dzr = h[block], dz[block]
-        out = np.zeros((len(rows), RC.N_CANDIDATE), dtype=np.float32)
-        out[:, 0] = free_all[rows]
-        out[:, 1], out[:, 2], out[:, 3], out[:, 4] = hd, dzr, np.hypot(hd, dzr), off
-        out[:, 5], out[:, 6] = np.cos(bearing), np.sin(bearing)
         # reach_features' reach and corridors, from ring_candidates' own shoulders (one per
-        # radius and angle: row // N_YAWS). Where the shoulder recomputed from the base is the
-        # same to the bit (~65 % of the rows), so are the segments and their results; only
-        # the other rows are computed again.
+        # radius and angle: row // N_YAWS); the reach features read these and the free poses.
+        h = np.array([bottom + geo[di][0][2] for di in dirs])   # the reference's Python floats, exactly
         ring_sh = np.concatenate([rings[di][3] for di in dirs])
         ring = _ring_corridors(ring_sh[::ny], np.stack([geo[di][0][:2] for di in dirs]), h, env,
                                _distinct(rows // ny))
-        out[:, 7:10] = ring[:, rows // ny].T
-        redo = np.nonzero((sx != ring_sh[rows, 0]) | (sy != ring_sh[rows, 1]))[0]
-        if len(redo):
-            out[redo, 7] = RC.over_length(sh[redo], tcp[redo, :2], env.floor[:env.n_tables])
-            out[redo, 8], out[redo, 9] = _corridors(sh[redo], end[redo], env, hr[redo])
-        out[:, 10], out[:, 11] = hr, bottom
-        out[:, 12] = np.array([RG.outer_radius(z) for z in dz])[block]
-        rel = np.array([geo[di][1] for di in dirs])[block] - yaw
-        out[:, 13], out[:, 14], out[:, 15], out[:, 16] = np.cos(rel), np.sin(rel), np.cos(2 * rel), np.sin(2 * rel)
-        flat = np.zeros((len(all_bases), RC.N_CANDIDATE), dtype=np.float32)
-        flat[rows] = out
-        grid[dirs] = flat.reshape(len(dirs), ng, RC.N_CANDIDATE)
+        if grid is not None:
+            _fill_grid(grid, geo, bottom, dirs, all_bases, free_all, rows, h, ring, ring_sh, env)
         per = ng // ny
         for i, di in enumerate(dirs):
             free_of[di] = free_all[i * ng:(i + 1) * ng]
@@ -277,6 +230,48 @@ def view_geometry(spec, obj: str, env: RC.Surroundings | None = None,
     reach = np.concatenate([_reach_rows(size, bottom, geo, rings, free_of, corridors),
                             approach_features(size, bottom, env)], axis=1)
     return reach, grid
+
+
+def _fill_grid(grid, geo, bottom, dirs, all_bases, free_all, rows, h, ring, ring_sh, env) -> None:
+    """reach.ring_grid's rows `rows` of the directions `dirs`, into `grid`."""
+    ng, ny = RC.N_GRID, RC.N_YAWS
+    block = rows // ng                                      # each row's direction, as an index into dirs
+    dz = np.array([bottom + geo[di][0][2] - R.SHOULDER_Z for di in dirs])
+    tcp = np.stack([geo[di][0] for di in dirs])[block]
+    bases = all_bases[rows]
+    bx, by, yaw = bases[:, 0], bases[:, 1], bases[:, 2]
+    sx, sy = RG.shoulder_of(bx, by, yaw, np)
+    sh = np.stack([sx, sy], axis=1)
+    vx, vy = sx - tcp[:, 0], sy - tcp[:, 1]
+    hd = np.hypot(vx, vy)
+    n0 = np.array([DIRECTIONS[di].normal[0] for di in dirs])[block]
+    n1 = np.array([DIRECTIONS[di].normal[1] for di in dirs])[block]
+    off = np.abs(np.arctan2(n0 * vy - n1 * vx, n0 * vx + n1 * vy))
+    off[np.array([DIRECTIONS[di] is Direction.PZ for di in dirs])[block]] = 0.0
+    bearing = np.arctan2(-vy, -vx) - yaw
+    line = tcp[:, :2] - sh
+    end = tcp[:, :2] - line * np.minimum(1.0, RC.HAND_LENGTH / np.maximum(np.linalg.norm(line, axis=1),
+                                                                           1e-9))[:, None]
+    hr, dzr = h[block], dz[block]
+    out = np.zeros((len(rows), RC.N_CANDIDATE), dtype=np.float32)
+    out[:, 0] = free_all[rows]
+    out[:, 1], out[:, 2], out[:, 3], out[:, 4] = hd, dzr, np.hypot(hd, dzr), off
+    out[:, 5], out[:, 6] = np.cos(bearing), np.sin(bearing)
+    # The ring's reach and corridors where the shoulder recomputed from the base is the
+    # same to the bit (~65 % of the rows): so are the segments and their results; only
+    # the other rows are computed again.
+    out[:, 7:10] = ring[:, rows // ny].T
+    redo = np.nonzero((sx != ring_sh[rows, 0]) | (sy != ring_sh[rows, 1]))[0]
+    if len(redo):
+        out[redo, 7] = RC.over_length(sh[redo], tcp[redo, :2], env.floor[:env.n_tables])
+        out[redo, 8], out[redo, 9] = _corridors(sh[redo], end[redo], env, hr[redo])
+    out[:, 10], out[:, 11] = hr, bottom
+    out[:, 12] = np.array([RG.outer_radius(z) for z in dz])[block]
+    rel = np.array([geo[di][1] for di in dirs])[block] - yaw
+    out[:, 13], out[:, 14], out[:, 15], out[:, 16] = np.cos(rel), np.sin(rel), np.cos(2 * rel), np.sin(2 * rel)
+    flat = np.zeros((len(all_bases), RC.N_CANDIDATE), dtype=np.float32)
+    flat[rows] = out
+    grid[dirs] = flat.reshape(len(dirs), ng, RC.N_CANDIDATE)
 
 
 def _ring_corridors(sh: np.ndarray, tcps: np.ndarray, h: np.ndarray, env, need: np.ndarray) -> np.ndarray:
