@@ -92,10 +92,10 @@ def _merge(texts: list[str], domain):
 
 
 # -- WildOutput: facts a stream certifies besides its outputs ---------------------------------
-_WILD: contextvars.ContextVar = contextvars.ContextVar("treetamp_wild_facts", default=None)
+WILD_SINK: contextvars.ContextVar = contextvars.ContextVar("treetamp_wild_facts", default=None)
 
 
-class _WildFacts:
+class WildFacts:
     """The facts WildOutputs brought during one solve, each once (by content)."""
 
     def __init__(self) -> None:
@@ -136,7 +136,7 @@ def _content_key(value):
 def _unwild(value):
     """A stream's answer with a WildOutput's facts taken out: its values as the answer."""
     if isinstance(value, WildOutput):
-        sink = _WILD.get()
+        sink = WILD_SINK.get()
         if sink is not None:
             sink.add(value)
         return list(value.values)

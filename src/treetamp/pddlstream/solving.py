@@ -10,7 +10,7 @@ from treetamp.engine.problem import problem_from_pddl
 from treetamp.engine.solve import solve as _solve
 from treetamp.lang.reader import NotSupported
 from treetamp.pddlstream.language import INF, SOLUTIONS, Action, Certificate, PDDLProblem, Solution
-from treetamp.pddlstream.problem import _WILD, _WildFacts, to_engine
+from treetamp.pddlstream.problem import WILD_SINK, WildFacts, to_engine
 
 __all__ = ["solve", "solve_focused", "solve_incremental", "solve_from_pddl", "print_solution"]
 
@@ -28,8 +28,8 @@ def solve(problem: PDDLProblem, algorithm: str = "adaptive", constraints=None, s
                            "among K* skeletons itself", "<solve>")
     max_time = 60.0 if max_time is None or max_time == INF else float(max_time)
     start = time.monotonic()
-    wild = _WildFacts()
-    token = _WILD.set(wild)
+    wild = WildFacts()
+    token = WILD_SINK.set(wild)
     try:
         while True:
             wild.fresh = False
@@ -42,7 +42,7 @@ def solve(problem: PDDLProblem, algorithm: str = "adaptive", constraints=None, s
             if sol.solved or not wild.fresh or max_time - (time.monotonic() - start) <= 0:
                 break
     finally:
-        _WILD.reset(token)
+        WILD_SINK.reset(token)
     if verbose:
         print(f"treetamp: solved={sol.solved} cost={sol.cost:g} stats={sol.stats}")
     facts = [tuple(f) for f in problem.init] + wild.facts + list(sol.facts)
