@@ -11,7 +11,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from treetamp.engine.skeletons import SkeletonSource, Tiers
+from treetamp.engine.skeletons import SkeletonSource
+from treetamp.engine.tiers import Tiers
 from treetamp.engine.targeted import question
 from treetamp.lang.pddl import parse_domain, parse_problem
 from treetamp.search.blame import Blame, Obstruction

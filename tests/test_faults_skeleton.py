@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from treetamp.engine import make_problem, solve
-from treetamp.engine.skeletons import SkeletonSource, Tiers
+from treetamp.engine.skeletons import SkeletonSource
+from treetamp.engine.tiers import Tiers
 from treetamp.skeleton import generate, kstar, plancache
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

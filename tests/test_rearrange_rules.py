@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from treetamp.engine.skeletons import Tiers
+from treetamp.engine.tiers import Tiers
 from treetamp.search import RandomPolicy, SearchConfig, search
 from treetamp.search.interfaces import Failure, Outcome
 

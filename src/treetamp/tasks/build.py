@@ -44,10 +44,11 @@ class RobotProblem:
     parse: Any                   # Placeable map -> the PDDL problem of that tier
 
     def skeletons(self, need_blame: bool):
-        """The engine.solve `skeletons=` factory: the tiers as one source (engine.skeletons.Tiers).
+        """The engine.solve `skeletons=` factory: the tiers as one source (engine.tiers.Tiers).
         The second tier (every box may be set aside) opens when the first is exhausted and, with
         the failure-guided rule, a failure has blamed a box in the way."""
-        from treetamp.engine.skeletons import SkeletonSource, Tiers
+        from treetamp.engine.skeletons import SkeletonSource
+        from treetamp.engine.tiers import Tiers
 
         def make(problem, pddl, decided, fluents, k, max_k, max_levels, budget):
             def tier(placeable):
