@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-rearrange bench-standard clean
+.PHONY: demo test bench bench-rearrange bench-standard models clean
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $$(command -v $(PY) || command -v python3) -m venv $(VENV)
@@ -42,6 +42,26 @@ bench-standard: $(STAMP)
 		test -d $$d || $(BIN)/treetamp generate $$f --size $$n --count 100 --seed 0 --out $$d || exit 1; done
 	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
 		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
+
+# The shipped networks from nothing (issue 22, item 5; MODEL_CARD.md says what each step
+# gives and how long it took). Every family's scenes at seed 1000, labelled by the simulator
+# with the cheap sweep; a first model trained on them; more scenes of the four families
+# whose scenes label slowest; the zeros the first model doubts given the full sweep and IK
+# from its best ring-grid poses; the final model. Writes data/train/ (labels, resumable:
+# a stopped `make models` goes on where it stopped) and data/models/; the shipped
+# src/treetamp/data/models/heuristics.npz is left alone. Many CPU-hours on 2 cores.
+TRAIN := data/train
+LABEL := --seed 1000 --workers 2 --dense-bases 192 --dense-ik-tries 1 --out $(TRAIN)
+models: $(STAMP)
+	$(BIN)/treetamp datagen --families open cluttered unreachable occupied place --scenes 120 $(LABEL)
+	$(BIN)/treetamp datagen --families clutter nonmonotonic stacking stacked --scenes 118 $(LABEL)
+	$(BIN)/treetamp datagen --families blocked kitchen --scenes 117 $(LABEL)
+	$(BIN)/treetamp datagen --families packing distractors --scenes 44 $(LABEL)
+	$(BIN)/treetamp datagen --families rearrange sorting --scenes 43 $(LABEL)
+	test -f $(TRAIN)/first/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/first --base-epochs 10
+	$(BIN)/treetamp datagen --families packing distractors rearrange sorting --scenes EXTRA $(LABEL)
+	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/first --recheck-threshold 0.3 --workers 2 --out $(TRAIN)
+	$(BIN)/treetamp train $(TRAIN) --out data/models
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info

@@ -23,6 +23,7 @@ def test_shards_and_resume(dataset):
     with np.load(shard) as z:
         assert z["reach"].shape == (len(z["targets"]), 5, RC.N_REACH)
         assert z["base_candidate"].shape == (len(z["base_label"]), RC.N_CANDIDATE)
+        assert 0 < float(z["label_s"]) < 600        # the scene's labelling time, for the model card
     again = D.datagen(["open"], 1, 5, dataset, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
     assert again["scenes_labelled_this_run"] == 0
     runs = json.loads((dataset / "manifest.json").read_text())["runs"]

@@ -75,7 +75,7 @@ def add_train_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("data", help="dataset folder from `treetamp datagen`")
     p.add_argument("--out", required=True, type=out_dir, help="folder for heuristics.npz and train_report.json")
     p.add_argument("--epochs", type=_positive, default=15, help="direction-network epochs")
-    p.add_argument("--base-epochs", type=_positive, default=10)
+    p.add_argument("--base-epochs", type=_positive, default=30, help="base-network epochs")
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--threads", type=_positive, default=2)
     p.set_defaults(func=_train)

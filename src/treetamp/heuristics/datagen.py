@@ -97,10 +97,12 @@ def _job(args) -> tuple[str, int, int, float]:
     t0 = time.perf_counter()
     lab = L.label_scene(spec, label_seed, dense=L.DENSE_SWEEP[:n_dense], dense_ik_tries=ik_tries)
     arrays = lab.arrays()
+    # The labelling time per scene is kept so the model card can state what a rebuild costs.
     arrays.update(scene=np.array(spec.name), family=np.array(family), scene_seed=np.array(seed),
                   scene_index=np.array(index), label_seed=np.array(label_seed),
                   dense_bases=np.array(n_dense), dense_ik_tries=np.array(ik_tries),
-                  feature_version=np.array(F.FEATURE_VERSION))
+                  feature_version=np.array(F.FEATURE_VERSION),
+                  label_s=np.array(round(time.perf_counter() - t0, 3)))
     path = Path(out) / "shards" / f"{spec.name}.npz"
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, **arrays)

@@ -143,7 +143,7 @@ def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
         log(f"  epoch {ep + 1}/{epochs} loss {tot / n:.4f} ({time.perf_counter() - t0:.0f} s)")
 
 
-def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 10, seed: int = 0, threads: int = 2,
+def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 30, seed: int = 0, threads: int = 2,
           log=print) -> dict:
     torch = _torch()
     from treetamp.heuristics.datagen import load_dataset
