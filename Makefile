@@ -59,7 +59,7 @@ models: $(STAMP)
 	$(BIN)/treetamp datagen --families packing distractors --scenes 44 $(LABEL)
 	$(BIN)/treetamp datagen --families rearrange sorting --scenes 43 $(LABEL)
 	test -f $(TRAIN)/first/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/first --base-epochs 10
-	$(BIN)/treetamp datagen --families packing distractors rearrange sorting --scenes EXTRA $(LABEL)
+	$(BIN)/treetamp datagen --families packing distractors rearrange sorting --scenes 80 $(LABEL)
 	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/first --recheck-threshold 0.3 --workers 2 --out $(TRAIN)
 	$(BIN)/treetamp train $(TRAIN) --out data/models
 
