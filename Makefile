@@ -43,11 +43,12 @@ bench-standard: $(STAMP)
 	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
 		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
 
-# The shipped networks from nothing (issue 22, item 5; MODEL_CARD.md says what each step
-# gives and how long it took). Every family's scenes at seed 1000, labelled by the simulator
-# with the cheap sweep; a first model trained on them; more scenes of the four families
-# whose scenes label slowest; the zeros the first model doubts given the full sweep and IK
-# from its best ring-grid poses; the final model. Writes data/train/ (labels, resumable:
+# The every-family networks (version 6 of MODEL_CARD.md, not the shipped version 3) from
+# nothing (issue 22, item 5; the card says what each step gives and how long it took).
+# Every family's scenes at seed 1000, labelled by the simulator with the cheap sweep; a
+# first model trained on them; more scenes of the four families whose scenes label slowest;
+# the zeros the first model doubts given the full sweep and IK from its best ring-grid
+# poses; the final model. Writes data/train/ (labels, resumable:
 # a stopped `make models` goes on where it stopped) and data/models/; the shipped
 # src/treetamp/data/models/heuristics.npz is left alone. Many CPU-hours on 2 cores.
 TRAIN := data/train
