@@ -104,6 +104,37 @@ def test_numpy_chain_matches_pybullet(world):
     world.sync()
 
 
+def test_batched_chain_and_descents_match_the_one_by_one_ones(world):
+    """fk_jacobian_many is fk_jacobian row by row; solve_many gives what solve_once gives from
+    each start: the same successes and failures after the same iterations, the same joints up
+    to rounding (reachable targets and ones moved out of reach); restarts() draws what
+    seeds() draws one by one."""
+    ik, chain = world.ik, world.chain
+    rng = np.random.default_rng(8)
+    qs = rng.uniform(world.model.lower, world.model.upper, size=(6, 7))
+    rot, pos, jac = chain.fk_jacobian_many(qs)
+    for k, q in enumerate(qs):
+        tip, j1 = chain.fk_jacobian(q)
+        assert np.allclose(rot[k], tip[:3, :3], atol=1e-12) and np.allclose(pos[k], tip[:3, 3], atol=1e-12)
+        assert np.allclose(jac[k], j1, atol=1e-12)
+    outcomes = set()
+    for trial in range(24):
+        target, _, _ = chain.fk(rng.uniform(world.model.lower, world.model.upper))
+        if trial % 3 == 0:
+            target[:3, 3] += rng.normal(0.0, 0.3, 3)
+        starts = ik.restarts(rng, 8)
+        for one, many in zip((ik.solve_once(target, s) for s in starts), ik.solve_many(target, starts)):
+            assert (one is None) == (many is None)
+            outcomes.add(one is None)
+            if one is not None:
+                assert one.iterations == many.iterations
+                assert np.allclose(one.q, many.q, atol=1e-9)
+    assert outcomes == {True, False}                        # both kinds were compared
+    a, b = np.random.default_rng(4), np.random.default_rng(4)
+    one_by_one = list(ik.seeds(a, restarts=5))
+    assert np.array_equal(np.array(one_by_one), ik.restarts(b, 5))
+
+
 def test_ik_reliable_on_reachable_poses(world):
     """99 % of poses reached by random joint values are solved to < 5 mm and < 2 deg."""
     rng = np.random.default_rng(11)

@@ -14,7 +14,7 @@ from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
-from treetamp.world.kinematics import ArmChain, rotation_error
+from treetamp.world.kinematics import ArmChain, rotation_error, rotation_error_many
 
 POS_TOL = 5e-4          # m: far below the 5 mm the streams promise
 ROT_TOL = np.radians(0.25)
@@ -22,6 +22,7 @@ ROT_WEIGHT = 0.5        # m per rad: orientation errors count like 50 cm lever a
 MAX_STEP = 0.8          # rad: tuned on random poses (0.25-0.8 tried; 0.8 fastest, same success)
 DAMPING = 1e-4
 SELF_MOTION = (0.4, -0.4, 0.8, -0.8)   # rad along the null space, nearest first
+SELF_MOTION_ITER = 20                  # a self-motion start is near the target already
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,54 @@ class ArmIK:
         self.iterations += max_iter
         return None
 
+    def solve_many(self, target: np.ndarray, q0s, max_iter: int = 60) -> list[IKResult | None]:
+        """solve_once from each row of q0s (n, dof), all descents in one numpy pass per
+        iteration: the same rule step by step (the same results up to rounding), for the
+        restarts a caller would run one after another anyway. A zero label's IK tries all 14
+        starts and their self-motions: ~1.2 ms a descent alone, ~0.1 ms each here."""
+        q = np.clip(np.atleast_2d(np.asarray(q0s, dtype=float)), self.lower, self.upper)
+        n = len(q)
+        self.solves += n
+        p_t, r_t = target[:3, 3], target[:3, :3]
+        out: list[IKResult | None] = [None] * n
+        # The rows still descending, kept compact: their original index, best error, stall.
+        idx = np.arange(n)
+        best = np.full(n, np.inf)
+        stall = np.zeros(n, dtype=int)
+        eye = DAMPING * np.eye(6)
+        for it in range(max_iter):
+            rot, tip, jac = self.chain.fk_jacobian_many(q)
+            ep = p_t - tip
+            er = rotation_error_many(r_t, rot)
+            pe, re = np.sqrt((ep * ep).sum(axis=1)), np.sqrt((er * er).sum(axis=1))
+            done = (pe < POS_TOL) & (re < ROT_TOL)
+            err = pe + ROT_WEIGHT * re
+            better = err < 0.9 * best
+            best = np.where(better, err, best)
+            stall = np.where(better, 0, stall + 1)
+            stuck = ~done & (stall >= 8)
+            if done.any() or stuck.any():
+                for j in np.flatnonzero(done):
+                    out[idx[j]] = IKResult(tuple(float(v) for v in q[j]), float(pe[j]), float(re[j]), it)
+                self.iterations += it * int(done.sum()) + max_iter * int(stuck.sum())
+                keep = ~done & ~stuck
+                if not keep.any():
+                    return out
+                idx, q, best, stall, ep, er, jac = idx[keep], q[keep], best[keep], stall[keep], ep[keep], er[keep], jac[keep]
+            e = np.concatenate([ep, ROT_WEIGHT * er], axis=1)
+            jac[:, 3:] *= ROT_WEIGHT
+            jt = jac.transpose(0, 2, 1)
+            dq = (jt @ np.linalg.solve(jac @ jt + eye, e[:, :, None]))[:, :, 0]
+            norm = np.sqrt((dq * dq).sum(axis=1))
+            dq *= np.where(norm > MAX_STEP, MAX_STEP / np.maximum(norm, 1e-300), 1.0)[:, None]
+            q = np.clip(q + dq, self.lower, self.upper)
+        self.iterations += max_iter * len(idx)
+        return out
+
+    def restarts(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """n uniform starts inside the limits, (n, dof): the values seeds() draws one by one."""
+        return rng.uniform(self.lower, self.upper, size=(n, len(self.lower)))
+
     def self_motion(self, target: np.ndarray, q, steps: Iterable[float] = SELF_MOTION
                     ) -> Iterator[IKResult]:
         """Other solutions for the same target along the arm's self-motion from solution q:
@@ -80,16 +129,19 @@ class ArmIK:
         the elbow swinging round the shoulder-wrist line), pulled back onto the target.
         A solution whose elbow hits a table edge usually has a free one a few tenths of a
         radian round that circle, which uniform restarts find only by luck."""
+        starts = self.self_motion_starts(q, steps)
+        if len(starts):
+            yield from (r for r in self.solve_many(target, starts, max_iter=SELF_MOTION_ITER) if r is not None)
+
+    def self_motion_starts(self, q, steps: Iterable[float] = SELF_MOTION) -> np.ndarray:
+        """self_motion's starts from solution q, (len(steps), dof); none on a 6-joint arm."""
         q = np.asarray(q, dtype=float)
         _, jac = self.chain.fk_jacobian(q)
         jac[3:] *= ROT_WEIGHT
         if jac.shape[1] <= 6:
-            return
+            return np.empty((0, len(q)))
         null = np.linalg.svd(jac)[2][-1]
-        for step in steps:
-            res = self.solve_once(target, q + step * null, max_iter=20)
-            if res is not None:
-                yield res
+        return np.array([q + step * null for step in steps]).reshape(-1, len(q))
 
     def seeds(self, rng: np.random.Generator, first: Iterable = (), restarts: int = 20) -> Iterator[np.ndarray]:
         """The given seeds first, then `restarts` uniform draws inside the limits."""

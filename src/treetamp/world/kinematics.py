@@ -74,6 +74,22 @@ def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
     return angle / (2.0 * np.sin(angle)) * v
 
 
+def rotation_error_many(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """rotation_error for a stack of rotations r (n, 3, 3) against one target (3, 3)."""
+    d = r_target @ r.transpose(0, 2, 1)
+    angle = np.arccos(np.clip((d[:, 0, 0] + d[:, 1, 1] + d[:, 2, 2] - 1.0) / 2.0, -1.0, 1.0))
+    out = np.empty((len(d), 3))
+    out[:, 0] = d[:, 2, 1] - d[:, 1, 2]
+    out[:, 1] = d[:, 0, 2] - d[:, 2, 0]
+    out[:, 2] = d[:, 1, 0] - d[:, 0, 1]
+    small = angle < 1e-6
+    out *= np.where(small, 0.5, angle / (2.0 * np.sin(np.where(small, 1.0, angle))))[:, None]
+    if (angle > np.pi - 1e-4).any():                    # rare: the scalar rule near pi
+        for i in np.flatnonzero(angle > np.pi - 1e-4):
+            out[i] = rotation_error(r_target, r[i])
+    return out
+
+
 class ArmChain:
     """The serial chain from the robot's root link to a tip link, q = the revolute joints in order.
 
@@ -157,3 +173,41 @@ class ArmChain:
             rows[4].append(ay)
             rows[5].append(az)
         return tip, np.array(rows)
+
+    def fk_jacobian_many(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """fk_jacobian for n configurations at once, q (n, dof): tip rotations (n, 3, 3), tip
+        positions (n, 3), Jacobians (n, 6, dof). For the IK's restarts, whose descents are
+        independent: a few numpy calls per link for all of them instead of n Python loops.
+
+        Joint k's frame after its turn, T_k = T_(k-1) O_k Rz(q_k), still has the joint's axis
+        as its z column and its origin as its translation (a turn about z keeps both)."""
+        q = np.asarray(q, dtype=float)
+        n = len(q)
+        if not hasattr(self, "_origins_many"):
+            self._origins_many = np.array(self.origins)          # (dof, 4, 4)
+        c, s = np.cos(q), np.sin(q)
+        turn = np.zeros((n, self.dof, 4, 4))
+        turn[:, :, 0, 0] = c
+        turn[:, :, 1, 1] = c
+        turn[:, :, 0, 1] = -s
+        turn[:, :, 1, 0] = s
+        turn[:, :, 2, 2] = 1.0
+        turn[:, :, 3, 3] = 1.0
+        steps = self._origins_many @ turn                      # (n, dof, 4, 4): O_k Rz(q_k)
+        frames = np.empty((n, self.dof, 4, 4))
+        t = steps[:, 0]
+        frames[:, 0] = t
+        for k in range(1, self.dof):
+            t = t @ steps[:, k]
+            frames[:, k] = t
+        tip = t @ self.tip
+        axes, points = frames[:, :, :3, 2], frames[:, :, :3, 3]
+        r = tip[:, None, :3, 3] - points
+        ax, ay, az = axes[:, :, 0], axes[:, :, 1], axes[:, :, 2]
+        rx, ry, rz = r[:, :, 0], r[:, :, 1], r[:, :, 2]
+        jac = np.empty((n, 6, self.dof))
+        jac[:, 0] = ay * rz - az * ry              # axis x (tip - joint), written out: np.cross
+        jac[:, 1] = az * rx - ax * rz              # costs more than the rest of the chain here
+        jac[:, 2] = ax * ry - ay * rx
+        jac[:, 3], jac[:, 4], jac[:, 5] = ax, ay, az
+        return tip[:, :3, :3], tip[:, :3, 3], jac
