@@ -43,24 +43,19 @@ bench-standard: $(STAMP)
 	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
 		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
 
-# The every-family networks (version 6 of MODEL_CARD.md, not the shipped version 3) from
-# nothing (issue 22, item 5; the card says what each step gives and how long it took).
-# Every family's scenes at seed 1000, labelled by the simulator with the cheap sweep; a
-# first model trained on them; more scenes of the four families whose scenes label slowest;
-# the zeros the first model doubts given the full sweep and IK from its best ring-grid
-# poses; the final model. Writes data/train/ (labels, resumable:
-# a stopped `make models` goes on where it stopped) and data/models/; the shipped
-# src/treetamp/data/models/heuristics.npz is left alone. Many CPU-hours on 2 cores.
+# The every-family networks (MODEL_CARD.md's version 7, not shipped) from nothing (issue 22,
+# item 5; the card says what each step gives and how long it took): 200 scenes of every
+# family at seed 1000, labelled by the simulator with the cheap sweep; a first model trained
+# on them; the zeros it doubts given the full sweep and IK from its best ring-grid poses; the
+# final model. Writes data/train/
+# (labels, resumable: a stopped `make models` goes on where it stopped) and data/models/;
+# the shipped src/treetamp/data/models/heuristics.npz is left alone.
 TRAIN := data/train
-LABEL := --seed 1000 --workers 2 --dense-bases 192 --dense-ik-tries 1 --out $(TRAIN)
 models: $(STAMP)
-	$(BIN)/treetamp datagen --families open cluttered unreachable occupied place --scenes 120 $(LABEL)
-	$(BIN)/treetamp datagen --families clutter nonmonotonic stacking stacked --scenes 118 $(LABEL)
-	$(BIN)/treetamp datagen --families blocked kitchen --scenes 117 $(LABEL)
-	$(BIN)/treetamp datagen --families packing distractors --scenes 44 $(LABEL)
-	$(BIN)/treetamp datagen --families rearrange sorting --scenes 43 $(LABEL)
-	test -f $(TRAIN)/first/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/first --base-epochs 10
-	$(BIN)/treetamp datagen --families packing distractors rearrange sorting --scenes 80 $(LABEL)
+	mkdir -p $(TRAIN)
+	$(BIN)/treetamp datagen --families all --scenes 200 --seed 1000 --workers 2 --dense-bases 192 \
+		--dense-ik-tries 1 --out $(TRAIN)
+	test -f $(TRAIN)/first/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/first
 	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/first --recheck-threshold 0.3 --workers 2 --out $(TRAIN)
 	$(BIN)/treetamp train $(TRAIN) --out data/models
 
