@@ -47,9 +47,9 @@ bench-standard: $(STAMP)
 # item 5; the card says what each step gives and how long it took): 200 scenes of every
 # family at seed 1000, labelled by the simulator with the cheap sweep; a first model trained
 # on them; the zeros it doubts given the full sweep and IK from its best ring-grid poses; the
-# final model. Writes data/train/
-# (labels, resumable: a stopped `make models` goes on where it stopped) and data/models/;
-# the shipped src/treetamp/data/models/heuristics.npz is left alone.
+# final model. Writes data/train/ (labels, resumable: a stopped `make models` goes on where
+# it stopped) and data/models/; the shipped src/treetamp/data/models/heuristics.npz is left
+# alone.
 TRAIN := data/train
 models: $(STAMP)
 	mkdir -p $(TRAIN)

@@ -21,7 +21,6 @@ from treetamp.streams.ring import MAX_REACH
 from treetamp.world import robot as R
 from treetamp.world.floor import plan_base_path
 from treetamp.world.goals import initial_pose_name, table_under
-from treetamp.world.ik import SELF_MOTION_ITER
 from treetamp.world.motion import (ARM_RES, BASE_RES, base_diff, edge_free, plain_diff, rrt_connect, shortcut,
                                    via_path)
 from treetamp.world.sim import World, base_matrix, pose_matrix, release_opening
@@ -332,34 +331,8 @@ class PickStreams:
         """IK solutions from the restarts; after one that collides, the free ones round its
         self-motion first (ik.self_motion). sorting20-0-005: most IK failures were 5-9
         solutions, all with the elbow in the table edge under the strip."""
-        def around(res):
-            if res is None:
-                return
-            yield res
-            if self.cc.check(base, res.q, ignore=(obj,), fingers=fingers) is not None:
-                yield from (r for r in ik.self_motion(target, res.q)
-                            if self.cc.check(base, r.q, ignore=(obj,), fingers=fingers) is None)
-
-        # The two informed starts one by one (most calls end there); then the uniform
-        # restarts, the values seeds() would draw one by one, descending together.
-        for seed in (R.READY, tuple(self.world.arm)):
-            yield from around(ik.solve_once(target, np.asarray(seed, dtype=float)))
-        # Reached only when both failed (a zero label's every base): all the restarts' self-
-        # motions descend together too, then everything comes out in the one-by-one order.
-        found = ik.solve_many(target, ik.restarts(rng, IK_RESTARTS))
-        hit = [r is not None and self.cc.check(base, r.q, ignore=(obj,), fingers=fingers) is not None
-               for r in found]
-        starts = [ik.self_motion_starts(r.q) if h else None for r, h in zip(found, hit)]
-        rows = [x for x in starts if x is not None]
-        moved = iter(ik.solve_many(target, np.concatenate(rows), max_iter=SELF_MOTION_ITER)
-                     if rows and sum(map(len, rows)) else ())
-        for r, own in zip(found, starts):
-            if r is None:
-                continue
-            yield r
-            for m in [next(moved) for _ in range(0 if own is None else len(own))]:
-                if m is not None and self.cc.check(base, m.q, ignore=(obj,), fingers=fingers) is None:
-                    yield m
+        return ik.solutions(target, rng, first=(R.READY, tuple(self.world.arm)), restarts=IK_RESTARTS,
+                            collides=lambda q: self.cc.check(base, q, ignore=(obj,), fingers=fingers) is not None)
 
     # ------------------------------------------------------------ arm motion
     @stream_method("plan-arm-motion")

@@ -143,6 +143,30 @@ class ArmIK:
         null = np.linalg.svd(jac)[2][-1]
         return np.array([q + step * null for step in steps]).reshape(-1, len(q))
 
+    def solutions(self, target: np.ndarray, rng: np.random.Generator, first: Iterable, restarts: int,
+                  collides: Callable[[tuple[float, ...]], bool]) -> Iterator[IKResult]:
+        """Every solution from the `first` starts one by one, then from `restarts` uniform
+        ones; after a solution that `collides`, the free ones round its self-motion. The
+        restarts, reached only when the first starts did not serve (a zero label's every
+        base), and all their self-motions descend as stacks (solve_many); the solutions come
+        out in the one-by-one order."""
+        for q0 in first:
+            res = self.solve_once(target, np.asarray(q0, dtype=float))
+            if res is not None:
+                yield res
+                if collides(res.q):
+                    yield from (r for r in self.self_motion(target, res.q) if not collides(r.q))
+        found = [r for r in self.solve_many(target, self.restarts(rng, restarts)) if r is not None]
+        starts = [self.self_motion_starts(r.q) if collides(r.q) else np.empty((0, len(self.lower)))
+                  for r in found]
+        rows = np.concatenate(starts) if starts else np.empty((0, len(self.lower)))
+        moved = iter(self.solve_many(target, rows, max_iter=SELF_MOTION_ITER) if len(rows) else ())
+        for res, own in zip(found, starts):
+            yield res
+            for m in [next(moved) for _ in range(len(own))]:
+                if m is not None and not collides(m.q):
+                    yield m
+
     def seeds(self, rng: np.random.Generator, first: Iterable = (), restarts: int = 20) -> Iterator[np.ndarray]:
         """The given seeds first, then `restarts` uniform draws inside the limits."""
         for q in first:

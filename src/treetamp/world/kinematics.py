@@ -84,9 +84,8 @@ def rotation_error_many(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
     out[:, 2] = d[:, 1, 0] - d[:, 0, 1]
     small = angle < 1e-6
     out *= np.where(small, 0.5, angle / (2.0 * np.sin(np.where(small, 1.0, angle))))[:, None]
-    if (angle > np.pi - 1e-4).any():                    # rare: the scalar rule near pi
-        for i in np.flatnonzero(angle > np.pi - 1e-4):
-            out[i] = rotation_error(r_target, r[i])
+    for i in np.flatnonzero(angle > np.pi - 1e-4):     # rare: the scalar rule near pi
+        out[i] = rotation_error(r_target, r[i])
     return out
 
 
@@ -126,6 +125,7 @@ class ArmChain:
             elif j.get("type") != "fixed":
                 raise ValueError(f"joint {j.get('name')}: type {j.get('type')} in the arm chain")
         self.origins = tuple(origins)
+        self._origin_stack = np.array(origins)          # (dof, 4, 4), for fk_jacobian_many
         self.tip = pending
         self.joint_names = tuple(names)
         self.dof = len(names)
@@ -183,8 +183,6 @@ class ArmChain:
         as its z column and its origin as its translation (a turn about z keeps both)."""
         q = np.asarray(q, dtype=float)
         n = len(q)
-        if not hasattr(self, "_origins_many"):
-            self._origins_many = np.array(self.origins)          # (dof, 4, 4)
         c, s = np.cos(q), np.sin(q)
         turn = np.zeros((n, self.dof, 4, 4))
         turn[:, :, 0, 0] = c
@@ -193,7 +191,7 @@ class ArmChain:
         turn[:, :, 1, 0] = s
         turn[:, :, 2, 2] = 1.0
         turn[:, :, 3, 3] = 1.0
-        steps = self._origins_many @ turn                      # (n, dof, 4, 4): O_k Rz(q_k)
+        steps = self._origin_stack @ turn                      # (n, dof, 4, 4): O_k Rz(q_k)
         frames = np.empty((n, self.dof, 4, 4))
         t = steps[:, 0]
         frames[:, 0] = t
