@@ -43,20 +43,27 @@ bench-standard: $(STAMP)
 	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
 		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
 
-# The every-family networks (MODEL_CARD.md's version 7, not shipped) from nothing (issue 22,
-# item 5; the card says what each step gives and how long it took): 200 scenes of every
-# family at seed 1000, labelled by the simulator with the cheap sweep; a first model trained
-# on them; the zeros it doubts given the full sweep and IK from its best ring-grid poses; the
-# final model. Writes data/train/ (labels, resumable: a stopped `make models` goes on where
-# it stopped) and data/models/; the shipped src/treetamp/data/models/heuristics.npz is left
-# alone.
+# The every-family networks (MODEL_CARD.md's version 8) from nothing (issue 22, item 5; the
+# card says what each step gives and how long it took): 200 scenes of each generated family
+# and of `stacked` at seed 1000, labelled by the simulator with the cheap sweep; a first
+# model trained on them; the zeros it doubts given the full sweep and IK from its best
+# ring-grid poses; then 400 scenes halfway through a plan (`placed`), a second model, its
+# doubted zeros, the final model. Writes data/train/ (labels, resumable: a stopped `make
+# models` goes on where it stopped) and data/models/; the shipped
+# src/treetamp/data/models/heuristics.npz is left alone.
 TRAIN := data/train
+GENERATED := open blocked unreachable cluttered place rearrange packing kitchen sorting clutter \
+	distractors nonmonotonic occupied stacking stacked
+LABEL := --seed 1000 --workers 2 --dense-bases 192 --dense-ik-tries 1 --out $(TRAIN)
+RECHECK := --recheck-threshold 0.3 --workers 2 --out $(TRAIN)
 models: $(STAMP)
 	mkdir -p $(TRAIN)
-	$(BIN)/treetamp datagen --families all --scenes 200 --seed 1000 --workers 2 --dense-bases 192 \
-		--dense-ik-tries 1 --out $(TRAIN)
+	$(BIN)/treetamp datagen --families $(GENERATED) --scenes 200 $(LABEL)
 	test -f $(TRAIN)/first/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/first
-	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/first --recheck-threshold 0.3 --workers 2 --out $(TRAIN)
+	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/first $(RECHECK)
+	$(BIN)/treetamp datagen --families placed --scenes 400 $(LABEL)
+	test -f $(TRAIN)/second/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/second
+	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/second $(RECHECK)
 	$(BIN)/treetamp train $(TRAIN) --out data/models
 
 clean:

@@ -62,3 +62,11 @@ def test_recheck_zeros_runs_once(dataset):
         still = int(((z["direction"] == 0) & np.isin(z["reason"], [3, 4])).sum())
     assert r["scenes"] == 1 and r["zeros_checked"] >= zeros > 0 and still == zeros - r["flipped_to_1"]
     assert recheck_zeros(dataset, None, workers=1, quiet=True, proposals=3)["scenes"] == 0
+
+
+def test_a_later_run_keeps_the_record_of_rechecks(dataset):
+    recheck_zeros(dataset, None, threshold=0.0, workers=1, quiet=True, proposals=3)
+    before = json.loads((dataset / "manifest.json").read_text())["rechecks"]
+    D.datagen(["open"], 1, 5, dataset, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
+    after = json.loads((dataset / "manifest.json").read_text())
+    assert after["rechecks"] == before and len(after["runs"]) >= 2

@@ -38,8 +38,9 @@ def versions() -> dict[str, str]:
 # Families only datagen makes (not `treetamp generate`'s): scenes as they stand in the middle
 # of a plan, which no generated family starts in. "stacked": a stacking scene with its tower
 # built part of the way, 1 to n-1 levels by the scene's index (boxes on boxes, a box with
-# one on top, the top of a tower 5-20 cm above the table).
-DATAGEN_FAMILIES = ("stacked",)
+# one on top, the top of a tower 5-20 cm above the table). "placed": scenes of the types that
+# set boxes down with part of their plan done (midplan.py).
+DATAGEN_FAMILIES = ("stacked", "placed")
 
 
 def families() -> tuple[str, ...]:
@@ -56,6 +57,10 @@ def scenes_of(family: str, count: int, seed: int) -> list:
 
     if family == "stacked":
         return [_tower_built(s, i, seed) for i, s in enumerate(generate_scenes("stacking", count, seed))]
+    if family == "placed":
+        from treetamp.heuristics.midplan import midplan_scenes
+
+        return midplan_scenes(count, seed)
     return generate_scenes(family, count, seed)
 
 
@@ -125,9 +130,10 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
                 "dense_sweep_bases": n_dense, "dense_ik_tries": dense_ik_tries,
                 "image": {"res": F.RES, "fine_window_m": F.FINE_WINDOW, "coarse_window_m": F.COARSE_WINDOW},
                 "versions": versions(), "command": " ".join(sys.argv)}
-    old = out / "manifest.json"
-    runs = json.loads(old.read_text()).get("runs", []) if old.exists() else []
-    manifest["runs"] = runs
+    old = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").exists() else {}
+    # A run that adds scenes keeps the folder's history: its runs and the rechecks of its zeros.
+    manifest.update({k: old[k] for k in ("runs", "rechecks") if k in old})
+    manifest.setdefault("runs", [])
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
     jobs = []
     # Index-major, so that a run stopped early leaves every family equally labelled.
@@ -158,7 +164,7 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
     manifest["elapsed_s"] = round(time.perf_counter() - t0, 1)
     manifest["scenes_labelled_this_run"] = len(jobs)
     manifest["shards"] = len(list((out / "shards").glob("*.npz")))
-    manifest["runs"] = runs + [{"families": list(families), "scenes_per_family": scenes, "scene_seed": seed,
+    manifest["runs"] = manifest["runs"] + [{"families": list(families), "scenes_per_family": scenes, "scene_seed": seed,
                                 "label_seed": label_seed, "dense_sweep_bases": n_dense, "labelled": len(jobs), "elapsed_s": manifest["elapsed_s"]}]
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
     return manifest

@@ -41,6 +41,7 @@ import numpy as np
 from treetamp.engine.kinds import Failed
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import covered_boxes, in_box_frame, tcp_in_target
+from treetamp.heuristics.lookahead import later_surfaces, placing_odds, rank_directions
 from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
@@ -94,6 +95,8 @@ class LearnedPolicy:
         self._reach: dict[tuple, np.ndarray] = {}
         self._scenes: dict[tuple, Any] = {}
         self._floor: np.ndarray | None = None     # the floor-standing rectangles, for straight_free
+        self._later: tuple = ()                    # the branch's steps after the one asked about
+        self._odds: dict[tuple, np.ndarray] = {}
         spec = world.spec
         self._surfaces = {t.name for t in spec.tables} | {r.name for r in spec.regions}
 
@@ -111,10 +114,12 @@ class LearnedPolicy:
             got = self._scenes[key] = (key if spec is not w.spec else (), spec)
         return got
 
-    def view(self, obj: str):
+    def view(self, obj: str, place=None, hand=None):
         """(images, scalars, direction probabilities (5,), embedding, reach features) of a box
-        in the scene as it stands now, cached."""
-        skey, spec = self.scene()
+        in the scene as it stands now, cached. With `place`, the box standing there, and
+        `hand` (5 bools) what the hand probe would say there (the probe of the streams runs
+        where the box stands)."""
+        skey, spec = self.scene(place)
         v = self._views.get((skey, obj))
         if v is not None:
             return v
@@ -135,9 +140,10 @@ class LearnedPolicy:
             # next anyway: directions it rules out are certain failures, not predictions.
             # A box with another on it is not the network's either: the planner picks only
             # clear boxes (labels.covered_boxes; its labels are all 0, reason "covered").
-            hand = np.array([[obj not in covered_boxes(spec) and not isinstance(self.streams.grasp(obj, d), Failed)
-                              for d in DIRECTIONS]])
-            probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, hand)
+            if hand is None:
+                hand = [obj not in covered_boxes(spec) and not isinstance(self.streams.grasp(obj, d), Failed)
+                        for d in DIRECTIONS]
+            probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, np.array([hand]))
             v = self._views[(skey, obj)] = (img, sc, probs[0], emb[0], reach)
             if self._memo is not None:
                 self._memo[key] = v
@@ -165,6 +171,9 @@ class LearnedPolicy:
         return r
 
     # ------------------------------------------------------------ the Policy protocol
+    def look_ahead(self, steps) -> None:
+        self._later = steps
+
     def propose(self, step, decision, bindings: Mapping[str, Any], tried: Sequence[Any],
                 rng: np.random.Generator) -> Any:
         # Keyed on the stream, not the decision's shape: a task's own decisions get the
@@ -174,10 +183,9 @@ class LearnedPolicy:
             ranked = self._rank_directions(step, decision, tried)
             if not ranked:
                 return None
-            best_p, best = ranked[0]
-            if best_p < self.threshold and len(tried) > 0:
+            if max(p for p, _ in ranked) < self.threshold and len(tried) > 0:
                 return None                       # prune: the search defers, then asks fallback
-            return best
+            return ranked[0][1]
         if stream == PLACE_STREAM and decision.kind == "continuous":
             return self._next_placement(step, decision, tried, rng)
         if stream == BASE_STREAM and decision.kind == "continuous":
@@ -194,15 +202,30 @@ class LearnedPolicy:
 
     # ------------------------------------------------------------ directions
     def _rank_directions(self, step, decision, tried) -> list[tuple[float, Any]]:
+        """(the pick's probability, direction) of the untried directions, best first by that
+        probability times the odds of setting the box down with it where the branch's later
+        steps do (lookahead.py); the pick's alone decides a prune."""
         untried = [c for c in decision.choices if c not in tried]
         obj = _object(step)
         try:
             scores = self.direction_scores(obj)
         except (KeyError, AttributeError):
             return [(1.0, c) for c in untried]    # not a box we know: no opinion, keep the order
-        order = sorted(((scores.get(str(c), 0.0), i, c) for i, c in enumerate(untried)),
-                       key=lambda t: (-t[0], t[1]))
-        return [(p, c) for p, _, c in order]
+        picks = [(scores.get(str(c), 0.0), c) for c in untried]
+        likely = sum(p >= self.threshold for p, _ in picks)
+        odds = self._placing_odds(obj) if likely > 1 else {}     # nothing to weigh with one
+        return rank_directions(picks, odds, self.threshold)
+
+    def _placing_odds(self, obj: str) -> dict[str, float]:
+        surfaces = tuple(later_surfaces(self._later, obj, self._surfaces))
+        if not surfaces:
+            return {}
+        skey, _ = self.scene()
+        key = (skey, obj, surfaces)
+        odds = self._odds.get(key)
+        if odds is None:
+            odds = self._odds[key] = placing_odds(self, obj, surfaces)
+        return {str(d): float(p) for d, p in zip(DIRECTIONS, odds)}
 
     # ------------------------------------------------------------ base positions
     def _next_base(self, step, decision, bindings, tried, rng) -> np.ndarray:

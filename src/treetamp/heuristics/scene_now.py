@@ -15,7 +15,7 @@ import numpy as np
 
 from treetamp.world.geometry import Solid
 from treetamp.world.goals import surface_rect, table_under
-from treetamp.world.placing import placement_from_seed
+from treetamp.world.placing import placements_from_seeds
 from treetamp.world.scenario import Box
 
 POSE_TOL = 1e-6
@@ -26,16 +26,20 @@ HUG = 0.03              # m: in a region, how close to its border (or a box) a p
 
 
 def scene_now(world, place=None):
-    """world.spec with every box at its current pose; the held box is left out, or, with
-    `place` (its Placement), stands there. The spec itself when nothing moved or is held."""
+    """world.spec with every box at its current pose; the held box is left out. With `place`
+    (a Placement), its box stands there: the held box where it is carried to, or a box not
+    yet picked where a later step of the plan sets it down. The spec itself when nothing
+    moved or is held."""
     spec = world.spec
     held = world.held[0] if world.held is not None else None
-    boxes, changed = [], held is not None
-    standing = {n: q for n, q in world.box_poses.items() if n != held}
+    moving = place.obj if place is not None else held
+    boxes, changed = [], moving is not None
+    standing = {n: q for n, q in world.box_poses.items() if n not in (held, moving)}
     for b in spec.boxes:
+        if b.name == moving and place is not None:
+            boxes.append(replace(b, on=_placed_on(spec, place.surface), pose=(place.x, place.y, place.yaw)))
+            continue
         if b.name == held:
-            if place is not None and place.obj == b.name:
-                boxes.append(replace(b, on=_placed_on(spec, place.surface), pose=(place.x, place.y, place.yaw)))
             continue
         x, y, z, yaw = world.box_poses[b.name]
         if max(abs(x - b.pose[0]), abs(y - b.pose[1]), abs(z - _centre_z(spec, b)),
@@ -121,7 +125,7 @@ def placement_scores(spec, obj: str, size, surface: str, seeds: np.ndarray) -> n
               if o.name != obj and o.on == table]
     aside = surface == table
     out = np.zeros(len(seeds))
-    placed = [(i, placement_from_seed(spec, obj, surface, seed, size)) for i, seed in enumerate(seeds)]
+    placed = list(enumerate(placements_from_seeds(spec, obj, surface, seeds, size)))
     placed = [(i, Solid(obj, got[0], got[1], got[3], sx / 2, sy / 2, 0.0, 0.0)) for i, got in placed
               if got is not None]
     room_of = rooms([me for _, me in placed], others)

@@ -291,6 +291,9 @@ class Expander:
         enter = getattr(self.runner, "enter", None)
         if enter is not None and getattr(self.policy, "reads_world", False):
             enter(node.state)
+        look_ahead = getattr(self.policy, "look_ahead", None)
+        if look_ahead is not None:
+            look_ahead(tuple(s for later in node.branch.segments[node.level + 1:] for s in later.steps))
         if node.deferred:
             # Everything the policy wanted was tried and failed: now the pruned choices.
             fallback = getattr(self.policy, "fallback", None)

@@ -104,4 +104,8 @@ class Policy(Protocol):
         node with untried choices is deferred: once all its children are dead, the search asks
         `fallback(step, decision, bindings, tried, rng)` if the policy has it (it must return an
         untried choice), else takes the first untried choice in `decision.choices` order.
+
+        A policy with a `look_ahead(steps)` method is told, before each call, the steps its
+        branch runs after this one (a grasp chosen now is the grasp a later step sets the
+        box down with).
         """

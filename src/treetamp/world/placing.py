@@ -30,3 +30,21 @@ def placement_from_seed(spec, obj: str, surface: str, seed, size=None
     y = y0 + ey + s[1] * (y1 - y0 - 2 * ey)
     return (round(float(x), 5), round(float(y), 5), round(float(spec.support_top(table) + sz / 2), 5),
             round(float(yaw), 5))
+
+
+def placements_from_seeds(spec, obj: str, surface: str, seeds, size=None) -> list:
+    """[placement_from_seed(spec, obj, surface, s, size) for s in seeds], equal to the bit,
+    in one pass (a policy ranks 128 seeds per placement; one at a time was ~2 ms)."""
+    sx, sy, sz = size if size is not None else spec.box(obj).size
+    table, (x0, y0, x1, y1) = surface_rect(spec, surface)
+    s = np.clip(np.asarray(seeds, dtype=float).reshape(len(seeds), -1)[:, :3], 0.0, 1.0)
+    yaw = (2 * s[:, 2] - 1) * math.pi
+    c = np.abs([math.cos(a) for a in yaw.tolist()])
+    n = np.abs([math.sin(a) for a in yaw.tolist()])
+    ex, ey = (c * sx + n * sy) / 2, (n * sx + c * sy) / 2
+    fits = ~((x1 - x0 < 2 * ex) | (y1 - y0 < 2 * ey))
+    x = x0 + ex + s[:, 0] * (x1 - x0 - 2 * ex)
+    y = y0 + ey + s[:, 1] * (y1 - y0 - 2 * ey)
+    z = round(float(spec.support_top(table) + sz / 2), 5)
+    return [(round(a, 5), round(b, 5), z, round(w, 5)) if ok else None
+            for ok, a, b, w in zip(fits.tolist(), x.tolist(), y.tolist(), yaw.tolist())]
