@@ -124,4 +124,7 @@ def test_report_from_a_small_real_run(tmp_path, capsys):
     assert "8 of 8 planned (finished)" in md and "(2 pairs)" in md
     run = json.loads((out / "run.json").read_text())
     assert run["config"]["count"] == 1 and run["invocations"][0]["command"][:2] == ["treetamp", "bench"]
+    # the machine's speed, by a fixed job, beside the run's times
+    ref = run["invocations"][-1]["machine"]["reference_s"]
+    assert 0 < ref < 60 and f"machine reference job: {ref:.3f} s" in md
     assert (out / "time_boxplot.png").read_bytes().startswith(PNG)

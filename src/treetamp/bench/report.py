@@ -147,6 +147,8 @@ def _run_lines(run: Mapping[str, Any] | None, n_rows: int) -> list[str]:
         f"- command: `{' '.join(map(str, first.get('command', [])))}`",
         f"- machine: {m.get('cpu')} ({m.get('cpus_usable')} usable CPUs, {m.get('memory_gib')} GiB), "
         f"{m.get('platform')}; backend {last.get('backend')}, {last.get('workers')} workers",
+        f"- machine reference job: {_s(m.get('reference_s'), 3)} s (a fixed Python and NumPy job, "
+        "bench/results.reference_s, timed as the run started: compare it before comparing two runs' times)",
         "- versions: " + ", ".join(f"{k} {val}" for k, val in v.items() if val is not None),
         "",
     ]

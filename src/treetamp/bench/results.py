@@ -14,14 +14,18 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import platform
 import socket
+import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping
+
+import numpy as np
 
 from treetamp.bench.trials import COLUMNS, TrialKey, row_key
 from treetamp.errors import InputError
@@ -168,6 +172,27 @@ def machine() -> dict[str, Any]:
             "cpus": os.cpu_count(), "cpus_usable": usable, "memory_gib": mem}
 
 
+def reference_s(repeats: int = 5) -> float:
+    """Median seconds of a fixed job that is no code of treetamp's: Python arithmetic and
+    small and mid-sized NumPy operations, the mix a solve spends its time in. The same code
+    ran 1.7-2.5x faster on one session's machine than on the last; a report with this figure
+    tells a change of machine from a change of code."""
+    rng = np.random.default_rng(0)
+    a, v = rng.random((120, 120)), rng.random((7, 7))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        x = 0.0
+        for i in range(400_000):
+            x += math.sin(i * 1e-3) * 0.5
+        for _ in range(10_000):
+            v = np.tanh(v @ v.T * 0.1 + 0.01)
+        for _ in range(300):
+            a = np.tanh(a @ a * 0.01)
+        times.append(time.perf_counter() - t0)
+    return round(statistics.median(times), 4)
+
+
 def read_run(out_dir: str | Path) -> dict[str, Any] | None:
     path = Path(out_dir) / RUN
     if not path.is_file():
@@ -190,5 +215,5 @@ def invocation(argv: list[str] | None, backend: str, workers: int, address: str 
     """One entry of run.json's `invocations`: a resumed run keeps the earlier ones."""
     return {"command": argv if argv is not None else sys.argv, "cwd": os.getcwd(),
             "pid": os.getpid(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "backend": backend,
-            "workers": workers, "address": address, "machine": machine(),
+            "workers": workers, "address": address, "machine": {**machine(), "reference_s": reference_s()},
             "versions": versions(["ray"] if backend == "ray" else [])}

@@ -23,7 +23,7 @@ from treetamp.heuristics.scene_now import placement_scores
 from treetamp.world.placing import placements_from_seeds
 from treetamp.world.types import DIRECTIONS, Placement
 
-DIRECTION_STREAM = "sample-grasp-direction"
+DIRECTION_STREAM = "sample-grasp-direction"      # data/pick_stream.pddl's decision streams
 PLACE_STREAM = "sample-place-pose"
 
 

@@ -5,10 +5,11 @@ The search asks the networks about other scenes too: a box set down in a tray am
 set down before it (the placement's base ranking, policy.score_bases; the odds of a grasp
 at a later placement, lookahead.py), or blockers set aside on a table. A model trained on
 the generated scenes alone (version 7, MODEL_CARD) scored such scenes worse than an older
-one: AUROC 0.88 against 0.96 on 557 placements of 10 sorting-20 searches. So this family
-takes a scene of a type that sets boxes down (sorting, packing, kitchen, distractors,
-nonmonotonic, clutter, at sizes up to the benchmark's) and carries out part of its plan the
-way the learned policy would: the boxes of some goal facts set down at the best spot of
+one: accuracy 0.962 against 0.977, AUROC 0.988 against 0.995, on the 557 placements of 10
+sorting-20 searches (benchmarks/placement_views.py; the outcome: IK from one of the 8 best
+bases). So this family takes a scene of a type that sets boxes down (sorting, packing,
+kitchen, distractors, nonmonotonic, clutter, at sizes up to the benchmark's) and carries
+out part of its plan the way the learned policy would: the boxes of some goal facts set down at the best spot of
 scene_now.placement_scores (hugging a region's border and the boxes there), some blockers
 set aside on a table. The boxes moved come first in the scene (the labeller's targets are
 its first boxes), the last one set down first.

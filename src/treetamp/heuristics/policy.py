@@ -41,7 +41,8 @@ import numpy as np
 from treetamp.engine.kinds import Failed
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import covered_boxes, in_box_frame, tcp_in_target
-from treetamp.heuristics.lookahead import later_surfaces, placing_odds, rank_directions
+from treetamp.heuristics.lookahead import (DIRECTION_STREAM, PLACE_STREAM, later_surfaces, placing_odds,
+                                           rank_directions)
 from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
@@ -52,10 +53,9 @@ from treetamp.search.policies import RandomPolicy
 from treetamp.world.types import DIRECTIONS
 
 DEFAULT_THRESHOLD = 0.2
-# The decisions the networks were trained for, by stream name (data/pick_stream.pddl).
-DIRECTION_STREAM = "sample-grasp-direction"
+# The decisions the networks were trained for, by stream name (data/pick_stream.pddl);
+# DIRECTION_STREAM and PLACE_STREAM come from lookahead.py, which reads plans by them too.
 BASE_STREAM = "sample-base-position"
-PLACE_STREAM = "sample-place-pose"
 _RANDOM = RandomPolicy()
 DEFAULT_CANDIDATES = 128
 MIN_SEED_SPREAD = 0.12           # seeds closer than this (max norm) to a better one wait
