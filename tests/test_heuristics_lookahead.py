@@ -3,7 +3,7 @@ datagen family of scenes halfway through a plan."""
 import numpy as np
 import pytest
 
-from treetamp.heuristics.lookahead import later_surfaces, placing_odds, rank_directions
+from treetamp.heuristics.lookahead import later_surfaces, placing_odds, rank_directions, worth_looking
 from treetamp.heuristics.midplan import midplan_scenes
 from treetamp.heuristics.policy import LearnedPolicy
 from treetamp.heuristics.scene_now import scene_now
@@ -35,6 +35,13 @@ def test_rank_directions_weighs_only_the_likely_picks():
     assert [d for _, d in rank_directions(low, {"+z": 0.02, "-x": 1.0}, 0.2)] == ["+z", "-x"]
     # the probabilities handed back are the pick's, not the products
     assert rank_directions(picks, odds, 0.2)[0] == (0.9, "+z")
+
+
+def test_the_odds_are_asked_only_where_they_could_change_the_first_choice():
+    assert worth_looking([(0.9, "+x"), (0.95, "-y"), (0.1, "+z")], 0.2)
+    assert not worth_looking([(0.99, "+z"), (0.99, "+x")], 0.2)        # the top grasp leads (ties: first)
+    assert not worth_looking([(0.9, "+x"), (0.1, "-y"), (0.05, "+z")], 0.2)   # one likely pick
+    assert worth_looking([(0.9, "+z"), (0.95, "+x")], 0.2)
 
 
 def test_later_surfaces_stop_at_the_next_choice_of_a_grasp():

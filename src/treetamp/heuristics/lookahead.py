@@ -58,6 +58,19 @@ def rank_directions(picks: Sequence[tuple[float, object]], odds: dict[str, float
     return [picks[k] for k in sorted(range(len(picks)), key=key)]
 
 
+def worth_looking(picks: Sequence[tuple[float, object]], threshold: float) -> bool:
+    """Whether the odds could change rank_directions' first choice: two or more likely picks,
+    the pick's favourite not the top grasp. A top grasp sets a box down almost always (3
+    failures in 311 placements of 10 sorting-20 searches, against 91 in 246 for side grasps;
+    benchmarks/placement_views.py), and no direction's product beats the favourite's pick
+    probability at odds 1; the look ahead costs a view (~9 ms, a tenth of a one-box placement)."""
+    likely = [(p, k) for k, (p, _) in enumerate(picks) if p >= threshold]
+    if len(likely) < 2:
+        return False
+    best = min(likely, key=lambda t: (-t[0], t[1]))[1]
+    return str(picks[best][1]) != str(DIRECTIONS[0])
+
+
 def spots(world, streams, floor, spec, obj: str, surface: str, grasps: dict, seeds: np.ndarray
           ) -> dict:
     """{direction: (Placement, room)} for each grasp of `grasps`: the placement of `obj` on

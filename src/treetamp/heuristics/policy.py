@@ -42,7 +42,7 @@ from treetamp.engine.kinds import Failed
 from treetamp.heuristics import features as F
 from treetamp.heuristics.labels import covered_boxes, in_box_frame, tcp_in_target
 from treetamp.heuristics.lookahead import (DIRECTION_STREAM, PLACE_STREAM, later_surfaces, placing_odds,
-                                           rank_directions)
+                                           rank_directions, worth_looking)
 from treetamp.heuristics.scene_now import placement_scores, scene_now
 from treetamp.heuristics.nn import Models, base_inputs
 from treetamp.heuristics.oneview import view_geometry
@@ -212,9 +212,8 @@ class LearnedPolicy:
         except (KeyError, AttributeError):
             return [(1.0, c) for c in untried]    # not a box we know: no opinion, keep the order
         picks = [(scores.get(str(c), 0.0), c) for c in untried]
-        likely = sum(p >= self.threshold for p, _ in picks)
-        odds = self._placing_odds(obj) if likely > 1 else {}     # nothing to weigh with one
-        return rank_directions(picks, odds, self.threshold)
+        return rank_directions(picks, self._placing_odds(obj) if worth_looking(picks, self.threshold) else {},
+                               self.threshold)
 
     def _placing_odds(self, obj: str) -> dict[str, float]:
         surfaces = tuple(later_surfaces(self._later, obj, self._surfaces))
