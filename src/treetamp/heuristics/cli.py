@@ -19,7 +19,8 @@ def add_datagen_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("datagen", help="generate scenes and label them with the real streams")
     p.add_argument("--families", nargs="+", default=["open", "blocked", "unreachable", "cluttered"],
                    help="families to label: any of `treetamp generate`'s, 'stacked' (stacking scenes with "
-                        "their tower part built: boxes on boxes), or 'all' for every one of them")
+                        "their tower part built: boxes on boxes), 'placed' (scenes that set boxes down, "
+                        "part of the plan done), or 'all' for every one of them")
     p.add_argument("--scenes", type=_positive, help="scenes per family (required unless --recheck-zeros)")
     p.add_argument("--seed", type=seed, help="scene seed: generate_scenes(family, N, seed) (required unless "
                    "--recheck-zeros)")
