@@ -1,5 +1,7 @@
 """The look ahead at a box's later placements when its grasp direction is chosen, and the
 datagen family of scenes halfway through a plan."""
+import math
+
 import numpy as np
 import pytest
 
@@ -72,15 +74,33 @@ def test_the_search_tells_a_policy_the_steps_after_the_one_it_asks_about():
     assert pol.seen[0] == sk.operators[1:]
 
 
+def _one_seed(spec, obj, surface, seed, size=None):
+    """The placement stream's map as it was written for one seed (scalar maths), the
+    reference the batched map must equal to the bit."""
+    sx, sy, sz = size if size is not None else spec.box(obj).size
+    table, (x0, y0, x1, y1) = surface_rect(spec, surface)
+    s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
+    yaw = (2 * s[2] - 1) * math.pi
+    c, n = abs(math.cos(yaw)), abs(math.sin(yaw))
+    ex, ey = (c * sx + n * sy) / 2, (n * sx + c * sy) / 2
+    if x1 - x0 < 2 * ex or y1 - y0 < 2 * ey:
+        return None
+    x = x0 + ex + s[0] * (x1 - x0 - 2 * ex)
+    y = y0 + ey + s[1] * (y1 - y0 - 2 * ey)
+    return (round(float(x), 5), round(float(y), 5), round(float(spec.support_top(table) + sz / 2), 5),
+            round(float(yaw), 5))
+
+
 def test_placements_from_seeds_equal_the_stream_map_to_the_bit(two_tables):
     rng = np.random.default_rng(3)
     seeds = np.vstack([rng.random((300, 3)), [[0, 0, 0], [1, 1, 1], [0.5, 0.5, 0.25], [0, 1, 0.75]]])
     for surface in ("table1", "table2", "tray1"):
-        want = [placement_from_seed(two_tables.spec, "box0", surface, s) for s in seeds]
+        want = [_one_seed(two_tables.spec, "box0", surface, s) for s in seeds]
         assert placements_from_seeds(two_tables.spec, "box0", surface, seeds) == want
+        assert [placement_from_seed(two_tables.spec, "box0", surface, s) for s in seeds] == want
     # a surface narrower than the box at some yaws gives None there, as the stream does
     big = (0.3, 0.05, 0.1)
-    want = [placement_from_seed(two_tables.spec, "box0", "tray1", s, big) for s in seeds]
+    want = [_one_seed(two_tables.spec, "box0", "tray1", s, big) for s in seeds]
     assert None in want and placements_from_seeds(two_tables.spec, "box0", "tray1", seeds, big) == want
 
 

@@ -105,7 +105,7 @@ def placing_odds(policy, obj: str, surfaces: Sequence[str]) -> np.ndarray:
     look ahead that changes no choice leaves the search's draws as they were."""
     world, streams = policy.world, policy.streams
     _, spec = policy.scene()
-    grasps = {d: g for d in DIRECTIONS if not isinstance(g := streams.grasp(obj, d), Failed)}
+    grasps = {d: g for d, g in zip(DIRECTIONS, policy.grasps(obj)) if not isinstance(g, Failed)}
     odds = np.ones(len(DIRECTIONS))
     for surface in surfaces:
         seeds = np.random.default_rng(zlib.crc32(f"{obj}|{surface}".encode())).random((policy.candidates, 3))
@@ -118,7 +118,7 @@ def placing_odds(policy, obj: str, surfaces: Sequence[str]) -> np.ndarray:
                 continue
             if place not in probs:
                 # the hand probe of the view, at the spot: each grasp's open hand there
-                hand = [e in grasps and (at[e][0] == place and at[e][1] or not hand_hits(streams, obj, grasps[e], place))
+                hand = [e in grasps and (at[e] == (place, True) or not hand_hits(streams, obj, grasps[e], place))
                         for e in DIRECTIONS]
                 probs[place] = policy.view(obj, place, hand)[2]
             odds[di] *= probs[place][di]

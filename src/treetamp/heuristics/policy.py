@@ -97,6 +97,7 @@ class LearnedPolicy:
         self._floor: np.ndarray | None = None     # the floor-standing rectangles, for straight_free
         self._later: tuple = ()                    # the branch's steps after the one asked about
         self._odds: dict[tuple, np.ndarray] = {}
+        self._grasps: dict[tuple, tuple] = {}
         spec = world.spec
         self._surfaces = {t.name for t in spec.tables} | {r.name for r in spec.regions}
 
@@ -141,13 +142,21 @@ class LearnedPolicy:
             # A box with another on it is not the network's either: the planner picks only
             # clear boxes (labels.covered_boxes; its labels are all 0, reason "covered").
             if hand is None:
-                hand = [obj not in covered_boxes(spec) and not isinstance(self.streams.grasp(obj, d), Failed)
-                        for d in DIRECTIONS]
+                hand = [obj not in covered_boxes(spec) and not isinstance(g, Failed) for g in self.grasps(obj)]
             probs, emb = self.models.direction_probs(img[None], sc[None], reach[None], summary, np.array([hand]))
             v = self._views[(skey, obj)] = (img, sc, probs[0], emb[0], reach)
             if self._memo is not None:
                 self._memo[key] = v
         return v
+
+    def grasps(self, obj: str) -> tuple:
+        """sample-grasp's answer (a Grasp or Failed) per direction for a box where it stands
+        now, cached: the view's hand mask and the look ahead's grasps."""
+        skey, _ = self.scene()
+        got = self._grasps.get((skey, obj))
+        if got is None:
+            got = self._grasps[(skey, obj)] = tuple(self.streams.grasp(obj, d) for d in DIRECTIONS)
+        return got
 
     def direction_scores(self, obj: str) -> dict[str, float]:
         return {str(d): float(p) for d, p in zip(DIRECTIONS, self.view(obj)[2])}

@@ -293,7 +293,7 @@ class Expander:
             enter(node.state)
         look_ahead = getattr(self.policy, "look_ahead", None)
         if look_ahead is not None:
-            look_ahead(tuple(s for later in node.branch.segments[node.level + 1:] for s in later.steps))
+            look_ahead(node.branch.steps_after(node.level))
         if node.deferred:
             # Everything the policy wanted was tried and failed: now the pruned choices.
             fallback = getattr(self.policy, "fallback", None)

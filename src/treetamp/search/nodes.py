@@ -80,6 +80,21 @@ class Branch:
         return tuple(out)
 
 
+    @cached_property
+    def _after(self) -> tuple[tuple[Step, ...], ...]:
+        later: tuple[Step, ...] = ()
+        out = []
+        for seg in reversed(self.segments):
+            out.append(later)
+            later = seg.steps + later
+        return tuple(reversed(out))
+
+    def steps_after(self, level: int) -> tuple[Step, ...]:
+        """The steps of every depth after `level`, in order (a policy's look ahead), built
+        once per branch: the search asks before every decision."""
+        return self._after[level]
+
+
 def skeleton_text(skeleton: Skeleton) -> str:
     actions = [str(op) for op in skeleton.operators if isinstance(op, ActionStep)]
     return " ".join(actions or [str(a) for a in skeleton.actions])

@@ -18,23 +18,13 @@ def placement_from_seed(spec, obj: str, surface: str, seed, size=None
     """(x, y, centre z, yaw) of box `obj` (of `size`, else the spec's) on `surface` for a
     seed, or None when the box is wider than the surface at that yaw. KeyError for an
     unknown surface."""
-    sx, sy, sz = size if size is not None else spec.box(obj).size
-    table, (x0, y0, x1, y1) = surface_rect(spec, surface)
-    s = np.clip(np.asarray(seed, dtype=float).reshape(-1)[:3], 0.0, 1.0)
-    yaw = (2 * s[2] - 1) * math.pi
-    c, n = abs(math.cos(yaw)), abs(math.sin(yaw))
-    ex, ey = (c * sx + n * sy) / 2, (n * sx + c * sy) / 2
-    if x1 - x0 < 2 * ex or y1 - y0 < 2 * ey:
-        return None
-    x = x0 + ex + s[0] * (x1 - x0 - 2 * ex)
-    y = y0 + ey + s[1] * (y1 - y0 - 2 * ey)
-    return (round(float(x), 5), round(float(y), 5), round(float(spec.support_top(table) + sz / 2), 5),
-            round(float(yaw), 5))
+    return placements_from_seeds(spec, obj, surface, [seed], size)[0]
 
 
 def placements_from_seeds(spec, obj: str, surface: str, seeds, size=None) -> list:
-    """[placement_from_seed(spec, obj, surface, s, size) for s in seeds], equal to the bit,
-    in one pass (a policy ranks 128 seeds per placement; one at a time was ~2 ms)."""
+    """placement_from_seed for many seeds in one pass (a policy ranks 128 seeds per
+    placement; one at a time was ~2 ms). The cosines are libm's, one by one: NumPy's
+    vector ones may differ in the last bit, and the stream maps single seeds with these."""
     sx, sy, sz = size if size is not None else spec.box(obj).size
     table, (x0, y0, x1, y1) = surface_rect(spec, surface)
     s = np.clip(np.asarray(seeds, dtype=float).reshape(len(seeds), -1)[:, :3], 0.0, 1.0)
