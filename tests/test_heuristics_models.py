@@ -71,3 +71,35 @@ def test_shipped_models_load_without_torch():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert (MODELS / "MODEL_CARD.md").exists()
+
+
+def test_two_labelled_sets_score_as_one_with_each_base_sample_on_its_own_target():
+    from treetamp.heuristics.evaluate import family_table, merge_labels, score
+
+    def part(n_targets: int, family: str, feasible: int) -> dict:
+        rng = np.random.default_rng(n_targets)
+        t = np.arange(n_targets).repeat(2)
+        return {"images": rng.uniform(-0.1, 0.1, (n_targets, 2, F.RES, F.RES)).astype(np.float16),
+                "scalars": np.tile(np.array([0.05, 0.05, 0.1, 0.7, 1, 1, 1, 1, 1], np.float32), (n_targets, 1)),
+                "reach": rng.uniform(0, 1, (n_targets, 5, N_REACH)).astype(np.float32),
+                "grid": np.zeros((n_targets, 5, 4, N_CANDIDATE), np.float16),
+                "direction": np.full((n_targets, 5), feasible, np.int8), "reason": np.zeros((n_targets, 5), np.int8),
+                "base_target": t.astype(np.int32), "base_direction": np.zeros(len(t), np.int8),
+                "base_candidate": rng.uniform(0, 1, (len(t), N_CANDIDATE)).astype(np.float32),
+                "base_label": np.full(len(t), feasible, np.int8), "base_sweep": np.zeros(len(t), bool),
+                "target_family": np.full(n_targets, family, dtype=object),
+                "target_scene": np.full(n_targets, family + "-0", dtype=object)}
+
+    a, b = part(3, "open", 1), part(2, "kitchen", 0)
+    both = merge_labels([a, b])
+    assert len(both["scalars"]) == 5
+    assert both["base_target"].tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4]
+    assert (both["target_family"][both["base_target"]] == np.repeat(["open"] * 3 + ["kitchen"] * 2, 2)).all()
+    res = score(Models.load(), both)
+    per = res["per_family"]
+    assert per["open"]["targets"] == 3 and per["kitchen"]["targets"] == 2
+    assert per["open"]["base_position"]["n"] == 6 and per["kitchen"]["base_position"]["n"] == 4
+    assert per["kitchen"]["grasp_direction"]["n"] == 10
+    lines = family_table(res)
+    assert [ln.split()[0] for ln in lines[1:]] == ["kitchen", "open"]
+    assert merge_labels([a]) is a

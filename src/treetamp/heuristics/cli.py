@@ -96,7 +96,8 @@ def _train(args) -> int:
 
 def add_eval_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("eval-model", help="label scenes with the simulator and score the networks")
-    p.add_argument("--scenes", required=True, help="FAMILY, a folder of scenario files, a file, or a datagen folder")
+    p.add_argument("--scenes", required=True, nargs="+",
+                   help="FAMILY, a folder of scenario files, a file, or a datagen folder; several are scored as one set")
     p.add_argument("--count", type=_positive, default=10, help="scenes of a FAMILY")
     p.add_argument("--seed", type=seed, default=2000, help="scene seed of a FAMILY (training used 1000)")
     p.add_argument("--models", default=None, help="folder with heuristics.npz (default: the shipped models)")
@@ -106,11 +107,11 @@ def add_eval_parser(sub) -> argparse.ArgumentParser:
 
 
 def _eval(args) -> int:
-    from treetamp.heuristics.evaluate import load_for_eval, score
+    from treetamp.heuristics.evaluate import family_table, load_for_eval, merge_labels, score
     from treetamp.heuristics.nn import Models
 
     models = Models.load(args.models)
-    data = load_for_eval(args.scenes, args.count, args.seed, progress=not args.json)
+    data = merge_labels([load_for_eval(s, args.count, args.seed, progress=not args.json) for s in args.scenes])
     res = score(models, data)
     if args.json:
         print(json.dumps(res))
@@ -118,4 +119,6 @@ def _eval(args) -> int:
         for k in ("grasp_direction", "base_position"):
             m = res[k]
             print(f"{k:16s} accuracy {m['accuracy']}  auroc {m['auroc']}  n {m['n']}")
+        for line in family_table(res):
+            print(line)
     return 0
