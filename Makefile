@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-rearrange bench-standard models clean
+.PHONY: demo test bench bench-rearrange bench-standard models heldout clean
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $$(command -v $(PY) || command -v python3) -m venv $(VENV)
@@ -65,6 +65,20 @@ models: $(STAMP)
 	test -f $(TRAIN)/second/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/second
 	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/second $(RECHECK)
 	$(BIN)/treetamp train $(TRAIN) --out data/models
+
+# The held-out sets the MODEL_CARD scores the networks on: C (seed 4000) and D (seed 5000),
+# each 10 scenes of every generated family and of `stacked`, 30 of `placed`, the full sweep;
+# then the zeros the shipped networks doubt rechecked, and both sets scored as one (~20 min
+# on 2 cores). The card's sets had their zeros rechecked by versions 3, 7, 8 (C) and 8, 9, 3
+# (D) in turn, so a label or two may differ from this run's, which uses the shipped version.
+HELDOUT := data/heldout
+heldout: $(STAMP)
+	for s in C:4000 D:5000; do d=$(HELDOUT)_$${s%%:*}; seed=$${s##*:}; \
+		$(BIN)/treetamp datagen --families $(GENERATED) --scenes 10 --seed $$seed --workers 2 --out $$d && \
+		$(BIN)/treetamp datagen --families placed --scenes 30 --seed $$seed --workers 2 --out $$d && \
+		$(BIN)/treetamp datagen --recheck-zeros src/treetamp/data/models --recheck-threshold 0.3 --workers 2 \
+			--out $$d || exit 1; done
+	$(BIN)/treetamp eval-model --scenes $(HELDOUT)_C $(HELDOUT)_D
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info
