@@ -3,8 +3,9 @@
 SCENES is a family name (scenes from datagen.scenes_of(FAMILY, --count, --seed)), a folder of
 scenario files, one scenario file, or a dataset folder written by `treetamp datagen`
 (already labelled: read, not re-labelled); several of them are scored as one set
-(`merge_labels`), so two held-out sets give one figure per family. Base metrics use the uniform base samples only
-(the sweep that certifies a 0 direction label is left out: it is not what a policy samples).
+(`merge_labels`), so two held-out sets give one figure per family. Base metrics use the
+uniform base samples only (the sweep that certifies a 0 direction label is left out: it is
+not what a policy samples).
 "grasp_direction" counts every (target, direction), as the issue's aim is stated;
 "grasp_direction_predicted" only those the network decides (not ruled out by the box's shape
 or the hand probe).
@@ -107,17 +108,18 @@ def merge_labels(parts: list[dict]) -> dict:
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
+def _num(v, width: int) -> str:
+    return f"{v:{width}.3f}" if v is not None else f"{'-':>{width}s}"
+
+
 def family_table(res: dict) -> list[str]:
     """Lines of per-family figures (what the issue's aims are stated on)."""
     lines = [f"{'family':14s} {'targets':>7s} {'dir. n':>6s} {'dir. acc':>8s} {'dir. AUROC':>10s} {'base n':>6s} "
              f"{'base AUROC':>10s}"]
-    def num(v, width: int) -> str:
-        return f"{v:{width}.3f}" if v is not None else f"{'-':>{width}s}"
-
     for f, m in sorted(res.get("per_family", {}).items()):
         d, b = m["grasp_direction"], m["base_position"]
-        lines.append(f"{f:14s} {m['targets']:7d} {d['n']:6d} {num(d['accuracy'], 8)} {num(d['auroc'], 10)} "
-                     f"{b['n']:6d} {num(b['auroc'], 10)}")
+        lines.append(f"{f:14s} {m['targets']:7d} {d['n']:6d} {_num(d['accuracy'], 8)} {_num(d['auroc'], 10)} "
+                     f"{b['n']:6d} {_num(b['auroc'], 10)}")
     return lines
 
 

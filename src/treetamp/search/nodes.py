@@ -79,15 +79,13 @@ class Branch:
                 seen[name] = level
         return tuple(out)
 
-
     @cached_property
     def _after(self) -> tuple[tuple[Step, ...], ...]:
-        later: tuple[Step, ...] = ()
-        out = []
-        for seg in reversed(self.segments):
-            out.append(later)
-            later = seg.steps + later
-        return tuple(reversed(out))
+        # per depth, the steps of every later depth (built back to front, once per branch)
+        out = [()] * len(self.segments)
+        for level in range(len(self.segments) - 2, -1, -1):
+            out[level] = self.segments[level + 1].steps + out[level + 1]
+        return tuple(out)
 
     def steps_after(self, level: int) -> tuple[Step, ...]:
         """The steps of every depth after `level`, in order (a policy's look ahead), built
