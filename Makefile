@@ -43,12 +43,12 @@ bench-standard: $(STAMP)
 	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
 		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
 
-# The every-family networks (MODEL_CARD.md's version 8) from nothing (issue 22, item 5; the
+# The every-family networks (MODEL_CARD.md's version 12) from nothing (issue 22, item 5; the
 # card says what each step gives and how long it took): 200 scenes of each generated family
 # and of `stacked` at seed 1000, labelled by the simulator with the cheap sweep; a first
 # model trained on them; the zeros it doubts given the full sweep and IK from its best
 # ring-grid poses; then 400 scenes halfway through a plan (`placed`), a second model, its
-# doubted zeros, the final model. Writes data/train/ (labels, resumable: a stopped `make
+# doubted zeros, a third model, its doubted zeros, the final model. Writes data/train/ (labels, resumable: a stopped `make
 # models` goes on where it stopped) and data/models/; the shipped
 # src/treetamp/data/models/heuristics.npz is left alone.
 TRAIN := data/train
@@ -64,6 +64,8 @@ models: $(STAMP)
 	$(BIN)/treetamp datagen --families placed --scenes 400 $(LABEL)
 	test -f $(TRAIN)/second/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/second
 	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/second $(RECHECK)
+	test -f $(TRAIN)/third/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/third
+	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/third $(RECHECK)
 	$(BIN)/treetamp train $(TRAIN) --out data/models
 
 # The held-out sets the MODEL_CARD scores the networks on: C (seed 4000) and D (seed 5000),

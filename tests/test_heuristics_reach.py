@@ -113,12 +113,33 @@ def test_approach_line_behind_the_hand():
     px, nx = 1, 2
     assert np.all(a[0] == 0)                                  # +z: no line behind the hand
     assert a[px, 0] <= 0.06 and a[nx, 0] == AP.APPROACH_NONE
-    assert np.all(a[px, 1:9] == AP.APPROACH_NONE)
+    assert np.all(a[px, 1:AP.FLOOR_COLUMN] == AP.APPROACH_NONE)
+    col = AP.clutter_column
+    narrow, wide = AP.APPROACH_WIDTHS
     # the wall's near face is 0.85 - 0.03 - (0.7 + 0.025 - 0.02) = 0.115 m behind the tool point
-    assert 0.06 <= b[px, 1] <= 0.12 and b[px, 2] < b[px, 1]   # the wider corridor meets it first
+    assert 0.06 <= b[px, col(0.0, narrow)] <= 0.12
+    assert b[px, col(0.0, wide)] < b[px, col(0.0, narrow)]    # the wider corridor meets it first
     assert b[px, 0] == pytest.approx(0.3)                     # the table ends at x = 1.0
     # its top (1.0 m) is 0.24 m above the tool point (box centre, 0.76 m): under the last height
-    assert b[px, 5] == b[px, 1] and b[px, 7] == AP.APPROACH_NONE and b[px, 9] == a[px, 9]
+    assert b[px, col(0.12, narrow)] == b[px, col(0.0, narrow)] == b[px, col(-0.06, narrow)]
+    assert b[px, col(0.25, narrow)] == AP.APPROACH_NONE
+    assert b[px, AP.FLOOR_COLUMN] == a[px, AP.FLOOR_COLUMN]
+
+
+def test_approach_line_sees_a_lower_neighbour():
+    """A tall box is grasped at mid-height: a neighbour 10 cm behind whose top is 1 cm under
+    the tool point is invisible to the heights at and above it and seen by those below."""
+    s = _edge_scene()
+    target = Box("box0", "table1", (0.7, 0.0, 0.0), (0.05, 0.05, 0.16))
+    low = Box("box1", "table1", (0.8, 0.0, 0.0), (0.05, 0.05, 0.07))
+    spec = SceneSpec(s.name, s.family, s.robot_base, s.tables, s.obstacles, (target, low), s.goal)
+    f = RC.target_reach_features(spec, "box0")[:, RC.N_RING:]
+    px, narrow = 1, AP.APPROACH_WIDTHS[0]
+    assert f[px, AP.clutter_column(0.0, narrow)] == AP.APPROACH_NONE
+    # its near face: 0.8 - 0.025 - (0.7 + 0.025 - 0.02) = 0.07 m behind the tool point, grown
+    # by the 4 cm width: the first step past 0.03 m
+    assert f[px, AP.clutter_column(-0.03, narrow)] == pytest.approx(0.04)
+    assert f[px, AP.clutter_column(-0.06, narrow)] == pytest.approx(0.04)
 
 
 def test_ring_grid_and_summary():

@@ -14,11 +14,21 @@ import numpy as np
 from treetamp.streams import grasps as G
 from treetamp.world.types import DIRECTIONS, Direction
 
-N_APPROACH = 10                                # features per direction
 APPROACH_STEPS = np.arange(0.0, 0.62, 0.02)   # m behind the tool point along the face normal
 APPROACH_NONE = 0.7                            # "nothing within the line"
-APPROACH_HEIGHTS = (0.0, 0.05, 0.12, 0.25)     # m above the tool point
+# m above the tool point. Below it too (feature version 4): the wrist and the hand's body are
+# ~6 cm in radius, so a neighbour whose top is just under the tool point of a tall box's
+# grasp still meets them at the pre-grasp (the version-8 network's surest false positives).
+APPROACH_HEIGHTS = (-0.06, -0.03, 0.0, 0.05, 0.12, 0.25)
 APPROACH_WIDTHS = (0.04, 0.10)                 # m each side of the line
+N_APPROACH = 2 + len(APPROACH_HEIGHTS) * len(APPROACH_WIDTHS)   # features per direction
+FLOOR_COLUMN = N_APPROACH - 1
+
+
+def clutter_column(height: float, width: float) -> int:
+    """The column of approach_features for clutter rising `height` above the tool point within
+    `width` of the line (values of APPROACH_HEIGHTS and APPROACH_WIDTHS)."""
+    return 1 + APPROACH_HEIGHTS.index(height) * len(APPROACH_WIDTHS) + APPROACH_WIDTHS.index(width)
 
 
 def inside_table(pts: np.ndarray, rects: np.ndarray, grow: float) -> np.ndarray:
@@ -43,9 +53,9 @@ def _first(hit: np.ndarray) -> float:
 def approach_features(size, bottom: float, env) -> np.ndarray:
     """(5, N_APPROACH) per side direction (zeros for +z) for a box of `size` whose bottom is
     at `bottom`, in surroundings `env` (reach.Surroundings). Columns: 0 how far behind the
-    tool point the table goes on; 1-8 distance to the first clutter rising APPROACH_HEIGHTS
-    above the tool point within APPROACH_WIDTHS of the line (heights major); 9 distance to
-    the first floor obstacle within 5 cm of it."""
+    tool point the table goes on; then the distance to the first clutter rising APPROACH_HEIGHTS
+    above the tool point within APPROACH_WIDTHS of the line (heights major, clutter_column);
+    last (FLOOR_COLUMN) the distance to the first floor obstacle within 5 cm of it."""
     out = np.zeros((len(DIRECTIONS), N_APPROACH), dtype=np.float32)
     for di, d in enumerate(DIRECTIONS):
         g = G.make_grasp("t", d, size)
@@ -62,5 +72,5 @@ def approach_features(size, bottom: float, env) -> np.ndarray:
             for w in APPROACH_WIDTHS:
                 out[di, k] = _first(_inside(pts, rects, w))
                 k += 1
-        out[di, 9] = _first(_inside(pts, env.floor[env.n_tables:], 0.05))
+        out[di, FLOOR_COLUMN] = _first(_inside(pts, env.floor[env.n_tables:], 0.05))
     return out

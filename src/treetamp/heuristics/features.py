@@ -42,8 +42,9 @@ DEPTH_ABOVE = 1.8                # m above the target bottom still inside the ne
 DEPTH_BELOW = 1.2                # m below it (the floor is at most 0.9 m below)
 HEIGHT_CLIP = 1.0
 N_SCALARS = 9                    # size (3), bottom height, geometric feasibility of the 5 directions
-FEATURE_VERSION = 3               # 2: reach-ring features (reach.py) in the direction head;
-                                  # 3: + approach-line features, base-network summary of the ring
+FEATURE_VERSION = 4               # 2: reach-ring features (reach.py) in the direction head;
+                                  # 3: + approach-line features, base-network summary of the ring;
+                                  # 4: + the approach line's clutter below the tool point
 
 # Rotation by +90 deg about z maps direction index i (DIRECTIONS order +z,+x,-x,+y,-y) to ROT90[i].
 _ROT90 = {Direction.PZ: Direction.PZ, Direction.PX: Direction.PY, Direction.PY: Direction.NX,

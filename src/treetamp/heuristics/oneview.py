@@ -28,7 +28,7 @@ import numpy as np
 
 from treetamp.heuristics import reach as RC
 from treetamp.heuristics.approach import (APPROACH_HEIGHTS, APPROACH_NONE, APPROACH_STEPS, APPROACH_WIDTHS,
-                                          N_APPROACH, inside_table)
+                                          FLOOR_COLUMN, N_APPROACH, inside_table)
 from treetamp.streams import grasps as G
 from treetamp.streams import ring as RG
 from treetamp.world import robot as R
@@ -129,7 +129,7 @@ def approach_features(size, bottom: float, env: RC.Surroundings) -> np.ndarray:
     floors = table(env.floor[env.n_tables:], 0.05)
     col = out[side]
     col[:, 0] = _first(~tables.any(axis=2)) if tables is not None else APPROACH_STEPS[0]
-    col[:, 9] = _first(floors.any(axis=2)) if floors is not None else APPROACH_NONE
+    col[:, FLOOR_COLUMN] = _first(floors.any(axis=2)) if floors is not None else APPROACH_NONE
     near = {w: table(env.clutter, w) for w in APPROACH_WIDTHS}     # the heights only select rectangles
     k = 1
     for dz in APPROACH_HEIGHTS:
