@@ -39,6 +39,19 @@ def test_rank_directions_weighs_only_the_likely_picks():
     assert rank_directions(picks, odds, 0.2)[0] == (0.9, "+z")
 
 
+def test_near_certain_directions_rank_as_equals():
+    """Above SURE the fourth decimal decides nothing: the given order (the top grasp first) does,
+    for the pick's probability and for the odds alike."""
+    picks = [(0.9999, "+z"), (1.0, "+x"), (0.995, "-y")]
+    assert [d for _, d in rank_directions(picks, {}, 0.2)] == ["+z", "+x", "-y"]
+    assert not worth_looking(picks, 0.2)                        # the top grasp leads: no look ahead
+    assert [d for _, d in rank_directions(picks, {"+z": 0.9991, "+x": 1.0}, 0.2)][0] == "+z"
+    # below SURE the probabilities still rank, and the odds still weigh
+    assert [d for _, d in rank_directions([(0.95, "+z"), (1.0, "+x")], {}, 0.2)] == ["+x", "+z"]
+    assert worth_looking([(0.95, "+z"), (1.0, "+x")], 0.2)
+    assert [d for _, d in rank_directions([(0.95, "+z"), (1.0, "+x")], {"+x": 0.5}, 0.2)] == ["+z", "+x"]
+
+
 def test_the_odds_are_asked_only_where_they_could_change_the_first_choice():
     assert worth_looking([(0.9, "+x"), (0.95, "-y"), (0.1, "+z")], 0.2)
     assert not worth_looking([(0.99, "+z"), (0.99, "+x")], 0.2)        # the top grasp leads (ties: first)

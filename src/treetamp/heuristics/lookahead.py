@@ -25,6 +25,16 @@ from treetamp.world.types import DIRECTIONS, Placement
 
 DIRECTION_STREAM = "sample-grasp-direction"      # data/pick_stream.pddl's decision streams
 PLACE_STREAM = "sample-place-pose"
+# Probabilities above SURE rank as equals, so the given order (the top grasp first) decides
+# between them: the networks are right on ~98.5 % of held-out directions, so 0.9999 against
+# 1.0000 is no information, and it was deciding sorting boxes' grasps (version 12 made a
+# side grasp the favourite of 17 of 120 sorting-20 boxes that way, version 8 of 7; a side
+# grasp fails at a tray in 7 of 39 placements, a top grasp in 0 of 170).
+SURE = 0.99
+
+
+def _sure(p: float) -> float:
+    return min(p, SURE)
 
 
 def later_surfaces(steps: Sequence, obj: str, surfaces: set[str]) -> list[str]:
@@ -47,14 +57,16 @@ def rank_directions(picks: Sequence[tuple[float, object]], odds: dict[str, float
                     ) -> list[tuple[float, object]]:
     """(pick probability, direction) best first: those at or above `threshold` by the pick's
     probability times their placing odds (1 where `odds` has none), then the rest by the
-    pick's alone; ties keep the given order. Only directions the pick is likely to take are
+    pick's alone; ties (and probabilities above SURE, which rank as SURE) keep the given
+    order. Only directions the pick is likely to take are
     weighed by their later placements: below the threshold the pick's own odds are the
     news (clutter18-0-002 turned to a 0.01 side grasp over a 0.02 top grasp that would not
     fit its spot, and 441 bases hit the table)."""
     def key(k: int):
         p, d = picks[k]
         likely = p >= threshold
-        return (not likely, -p * (odds.get(str(d), 1.0) if likely else 1.0), -p, k)
+        p = _sure(p)
+        return (not likely, -p * (_sure(odds.get(str(d), 1.0)) if likely else 1.0), -p, k)
     return [picks[k] for k in sorted(range(len(picks)), key=key)]
 
 
@@ -67,7 +79,7 @@ def worth_looking(picks: Sequence[tuple[float, object]], threshold: float) -> bo
     likely = [(p, k) for k, (p, _) in enumerate(picks) if p >= threshold]
     if len(likely) < 2:
         return False
-    best = min(likely, key=lambda t: (-t[0], t[1]))[1]
+    best = min(likely, key=lambda t: (-_sure(t[0]), t[1]))[1]
     return str(picks[best][1]) != str(DIRECTIONS[0])
 
 
