@@ -58,10 +58,10 @@ def rank_directions(picks: Sequence[tuple[float, object]], odds: dict[str, float
     """(pick probability, direction) best first: those at or above `threshold` by the pick's
     probability times their placing odds (1 where `odds` has none), then the rest by the
     pick's alone; ties (and probabilities above SURE, which rank as SURE) keep the given
-    order. Only directions the pick is likely to take are
-    weighed by their later placements: below the threshold the pick's own odds are the
-    news (clutter18-0-002 turned to a 0.01 side grasp over a 0.02 top grasp that would not
-    fit its spot, and 441 bases hit the table)."""
+    order. Only directions the pick is likely to take are weighed by their later placements:
+    below the threshold the pick's own odds are the news (clutter18-0-002 turned to a 0.01
+    side grasp over a 0.02 top grasp that would not fit its spot, and 441 bases hit the
+    table)."""
     def key(k: int):
         p, d = picks[k]
         likely = p >= threshold
