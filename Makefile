@@ -48,9 +48,9 @@ bench-standard: $(STAMP)
 # and of `stacked` at seed 1000, labelled by the simulator with the cheap sweep; a first
 # model trained on them; the zeros it doubts given the full sweep and IK from its best
 # ring-grid poses; then 400 scenes halfway through a plan (`placed`), a second model, its
-# doubted zeros, a third model, its doubted zeros, the final model. Writes data/train/ (labels, resumable: a stopped `make
-# models` goes on where it stopped) and data/models/; the shipped
-# src/treetamp/data/models/heuristics.npz is left alone.
+# doubted zeros, a third model, its doubted zeros, the final model. Writes data/train/
+# (labels, resumable: a stopped `make models` goes on where it stopped) and data/models/;
+# the shipped src/treetamp/data/models/heuristics.npz is left alone.
 TRAIN := data/train
 GENERATED := open blocked unreachable cluttered place rearrange packing kitchen sorting clutter \
 	distractors nonmonotonic occupied stacking stacked

@@ -66,11 +66,9 @@ def approach_features(size, bottom: float, env) -> np.ndarray:
         n = np.asarray(d.normal[:2], dtype=np.float64)
         pts = tcp[None, :2] + APPROACH_STEPS[:, None] * n[None]
         out[di, 0] = _first(~_inside(pts, env.floor[:env.n_tables], 0.0))
-        k = 1
         for dz in APPROACH_HEIGHTS:
             rects = env.clutter[env.clutter_top > h + dz]
             for w in APPROACH_WIDTHS:
-                out[di, k] = _first(_inside(pts, rects, w))
-                k += 1
+                out[di, clutter_column(dz, w)] = _first(_inside(pts, rects, w))
         out[di, FLOOR_COLUMN] = _first(_inside(pts, env.floor[env.n_tables:], 0.05))
     return out

@@ -28,7 +28,7 @@ import numpy as np
 
 from treetamp.heuristics import reach as RC
 from treetamp.heuristics.approach import (APPROACH_HEIGHTS, APPROACH_NONE, APPROACH_STEPS, APPROACH_WIDTHS,
-                                          FLOOR_COLUMN, N_APPROACH, inside_table)
+                                          FLOOR_COLUMN, N_APPROACH, clutter_column, inside_table)
 from treetamp.streams import grasps as G
 from treetamp.streams import ring as RG
 from treetamp.world import robot as R
@@ -131,15 +131,11 @@ def approach_features(size, bottom: float, env: RC.Surroundings) -> np.ndarray:
     col[:, 0] = _first(~tables.any(axis=2)) if tables is not None else APPROACH_STEPS[0]
     col[:, FLOOR_COLUMN] = _first(floors.any(axis=2)) if floors is not None else APPROACH_NONE
     near = {w: table(env.clutter, w) for w in APPROACH_WIDTHS}     # the heights only select rectangles
-    k = 1
     for dz in APPROACH_HEIGHTS:
+        rising = env.clutter_top[None, None, :] > (h + dz)[:, None, None]
         for w in APPROACH_WIDTHS:
-            if near[w] is not None:
-                rising = env.clutter_top[None, None, :] > (h + dz)[:, None, None]
-                col[:, k] = _first((near[w] & rising).any(axis=2))
-            else:
-                col[:, k] = APPROACH_NONE
-            k += 1
+            col[:, clutter_column(dz, w)] = (_first((near[w] & rising).any(axis=2)) if near[w] is not None
+                                             else APPROACH_NONE)
     out[side] = col
     return out
 
