@@ -70,8 +70,9 @@ models: $(STAMP)
 
 # The held-out sets the MODEL_CARD scores the networks on: C (seed 4000) and D (seed 5000),
 # each 10 scenes of every generated family and of `stacked`, 30 of `placed`, the full sweep;
-# then the zeros the shipped networks doubt rechecked, and both sets scored as one (~20 min
-# on 2 cores). The card's sets had their zeros rechecked by versions 3, 7, 8 (C) and 8, 9, 3
+# then the zeros the shipped networks doubt rechecked, every zero searched with 3 000 ring
+# bases whatever a model thinks of it, and both sets scored as one (~20 min
+# on 2 cores, plus the search). The card's sets had their zeros rechecked by versions 3, 7, 8 (C) and 8, 9, 3
 # (D) in turn, so a label or two may differ from this run's, which uses the shipped version.
 HELDOUT := data/heldout
 heldout: $(STAMP)
@@ -79,7 +80,8 @@ heldout: $(STAMP)
 		$(BIN)/treetamp datagen --families $(GENERATED) --scenes 10 --seed $$seed --workers 2 --out $$d && \
 		$(BIN)/treetamp datagen --families placed --scenes 30 --seed $$seed --workers 2 --out $$d && \
 		$(BIN)/treetamp datagen --recheck-zeros src/treetamp/data/models --recheck-threshold 0.3 --workers 2 \
-			--out $$d || exit 1; done
+			--out $$d && \
+		$(BIN)/treetamp datagen --search-zeros 3000 --workers 2 --out $$d || exit 1; done
 	$(BIN)/treetamp eval-model --scenes $(HELDOUT)_C $(HELDOUT)_D
 
 clean:

@@ -7,7 +7,7 @@ import pytest
 from treetamp.errors import InputError
 from treetamp.heuristics import datagen as D
 from treetamp.heuristics import reach as RC
-from treetamp.heuristics.recheck import recheck_zeros
+from treetamp.heuristics.recheck import recheck_zeros, search_zeros
 
 
 @pytest.fixture(scope="module")
@@ -70,3 +70,24 @@ def test_a_later_run_keeps_the_record_of_rechecks(dataset):
     D.datagen(["open"], 1, 5, dataset, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
     after = json.loads((dataset / "manifest.json").read_text())
     assert after["rechecks"] == before and len(after["runs"]) >= 2
+
+
+def test_search_zeros_finds_a_hidden_positive_and_runs_once(dataset, tmp_path):
+    # A positive relabelled 0 (reason IK) is a zero known to be wrong: the model-free search
+    # must find its grasp again, and leave the true positives and the shard's other data alone.
+    with np.load(dataset / "shards" / "open-5-000.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    y = arrays["direction"].copy()
+    t, d = (int(v[0]) for v in np.nonzero(y == 1))
+    hidden = dict(arrays, direction=y.copy(), reason=arrays["reason"].copy())
+    hidden["direction"][t, d], hidden["reason"][t, d] = 0, 4
+    (tmp_path / "shards").mkdir()
+    np.savez_compressed(tmp_path / "shards" / "open-5-000.npz", **hidden)
+    zeros = int(((hidden["direction"] == 0) & np.isin(hidden["reason"], [3, 4])).sum())
+    r = search_zeros(tmp_path, seeds=200, ik_tries=1, workers=1, quiet=True)
+    with np.load(tmp_path / "shards" / "open-5-000.npz") as z:
+        assert z["direction"][t, d] == 1 and np.all(z["direction"][y == 1] == 1)
+        assert len(z["searched"]) == zeros == r["zeros_checked"] and r["flipped_to_1"] >= 1
+        assert np.array_equal(z["base_label"], arrays["base_label"])
+    assert search_zeros(tmp_path, seeds=200, ik_tries=1, workers=1, quiet=True)["zeros_checked"] == 0
+    assert len(json.loads((tmp_path / "manifest.json").read_text())["searches"]) == 2

@@ -34,6 +34,9 @@ def add_datagen_parser(sub) -> argparse.ArgumentParser:
                    help="instead of labelling: give the 0 labels of the dataset in --out that the models in "
                         "MODELS score above --recheck-threshold the full dense sweep, in place")
     p.add_argument("--recheck-threshold", type=fraction, default=0.3)
+    p.add_argument("--search-zeros", metavar="SEEDS", type=_positive, default=None,
+                   help="instead of labelling: give every 0 label of the dataset in --out not yet searched "
+                        "SEEDS uniform ring bases, 3 IK calls each (no model chooses which; in place)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_datagen)
     return p
@@ -59,6 +62,15 @@ def _datagen(args) -> int:
             raise InputError(f"no dataset (shards/) in {out} to recheck", str(out))
         r = recheck_zeros(out, args.recheck_zeros, args.recheck_threshold, workers=args.workers, quiet=args.quiet)
         print(f"rechecked {r['zeros_checked']} zero labels in {r['scenes']} scenes of {out}: "
+              f"{r['flipped_to_1']} were feasible ({r['elapsed_s']} s)")
+        return 0
+    if args.search_zeros is not None:
+        from treetamp.heuristics.recheck import search_zeros
+
+        if not (out / "shards").is_dir():
+            raise InputError(f"no dataset (shards/) in {out} to search", str(out))
+        r = search_zeros(out, args.search_zeros, workers=args.workers, quiet=args.quiet)
+        print(f"searched {r['zeros_checked']} zero labels in {r['scenes']} scenes of {out}: "
               f"{r['flipped_to_1']} were feasible ({r['elapsed_s']} s)")
         return 0
     if args.scenes is None or args.seed is None:

@@ -358,14 +358,15 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     return str(arrays["scene"]), len(todo), flipped, time.perf_counter() - t0
 
 
-def run_relabel_jobs(jobs, workers: int, label: str, quiet: bool) -> tuple[int, int]:
-    """Run _relabel_job over jobs (spawned workers when workers > 1) with a progress line;
-    returns (zeros checked, zeros found feasible)."""
+def run_relabel_jobs(jobs, workers: int, label: str, quiet: bool, job=None) -> tuple[int, int]:
+    """Run `job` (default _relabel_job) over jobs (spawned workers when workers > 1) with a
+    progress line; returns (zeros checked, zeros found feasible)."""
+    job = job or _relabel_job
     bar = ProgressLine(len(jobs), label=label, enabled=not quiet)
     n_todo = n_flip = 0
     pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
     try:
-        for name, nt, nf, _dt in (pool.imap_unordered(_relabel_job, jobs) if pool else map(_relabel_job, jobs)):
+        for name, nt, nf, _dt in (pool.imap_unordered(job, jobs) if pool else map(job, jobs)):
             n_todo, n_flip = n_todo + nt, n_flip + nf
             bar.advance(1, f"{name} {nf}/{nt} flipped")
     finally:

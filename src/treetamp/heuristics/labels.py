@@ -43,6 +43,11 @@ def _dense_sweep() -> tuple[tuple[float, float, float], ...]:
 
 DENSE_SWEEP = _dense_sweep()
 DENSE_IK_TRIES = 2
+# The model-free search of every 0 label (`datagen --search-zeros`): uniform ring seeds, early
+# exit. 3 000 x 3 found 5 of 124 held-out distractors zeros feasible that the 384 x 2 sweep and
+# the model rechecks had missed (most through 1-2 free bases in 1 000).
+SEARCH_SEEDS = 3000
+SEARCH_IK_TRIES = 3
 LABEL_VERSION = 2
 # Why a direction label is 0 (or 1): kept for analysis. "covered": another box stands on the
 # target, and the planner never picks a box that is not clear (data/stack_domain.pddl), so no
@@ -195,6 +200,14 @@ def dense_feasible(world, streams, obj, d, rng, dense=DENSE_SWEEP, ik_tries: int
             if not isinstance(streams.inverse_kinematics(obj, g, res, rng), Failed):
                 return True, "ok"
     return False, why
+
+
+def search_feasible(world, streams, obj, d, rng, seeds: int = SEARCH_SEEDS,
+                    ik_tries: int = SEARCH_IK_TRIES) -> tuple[bool, str]:
+    """dense_feasible over `seeds` uniform seeds of rng instead of the fixed grid: it reaches
+    the patches between DENSE_SWEEP's cells, and asks no model which zeros deserve it."""
+    return dense_feasible(world, streams, obj, d, rng, [tuple(map(float, v)) for v in rng.random((seeds, 3))],
+                          ik_tries)
 
 
 def poses_feasible(world, streams, obj, d, rng, poses, ik_tries: int = DENSE_IK_TRIES) -> bool:

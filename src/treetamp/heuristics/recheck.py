@@ -1,12 +1,18 @@
 """`treetamp datagen --recheck-zeros MODELS --out DIR`: more labelling where a 0 label is doubtful.
+`treetamp datagen --search-zeros SEEDS --out DIR`: more labelling on every 0 label.
 
 A positive label is certain (a grasp was found); a 0 only says that the sweeps found none. A
 trained model points at the zeros worth a second look and, through its base network, at the
 base poses to try: any grasp found there flips the label, and is right whatever proposed it.
+But the zeros a model doubts are not the only wrong ones: a held-out set scored after only
+its doubted zeros were searched favours the models that did the doubting. The model-free
+search gives every zero the same, larger search, so a held-out set's errors count the same
+for every model.
 """
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -77,3 +83,62 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
                                          "elapsed_s": round(time.perf_counter() - t0, 1)})
     (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
     return manifest["rechecks"][-1]
+
+
+def search_zeros(path, seeds: int = L.SEARCH_SEEDS, ik_tries: int = L.SEARCH_IK_TRIES, workers: int = 2,
+                 quiet: bool = False) -> dict:
+    """Every 0 label (reason base or IK) of the dataset that no search has seen yet gets
+    labels.search_feasible (`seeds` uniform ring seeds, `ik_tries` IK calls per free base),
+    in place; no model chooses which. Recorded in each shard ("searched") and the manifest."""
+    path = Path(path)
+    files = D.shard_files(path)
+    manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
+    jobs = [(str(f), seeds, ik_tries) for f in files]
+    t0 = time.perf_counter()
+    n_checked, flipped = D.run_relabel_jobs(jobs, workers, "searching zeros", quiet, job=_search_job)
+    manifest.setdefault("searches", []).append({"seeds": seeds, "ik_tries": ik_tries, "scenes": len(jobs),
+                                                "zeros_checked": n_checked, "flipped_to_1": flipped,
+                                                "elapsed_s": round(time.perf_counter() - t0, 1)})
+    (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return manifest["searches"][-1]
+
+
+def _search_job(args) -> tuple[str, int, int, float]:
+    """search_zeros on one shard: (shard, seeds, ik_tries) -> (scene, zeros searched, flipped, s)."""
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+    from treetamp.world.types import DIRECTIONS
+
+    src, seeds, ik_tries = args
+    t0 = time.perf_counter()
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
+    searched = {(int(t), int(d)) for t, d in arrays.get("searched", np.zeros((0, 2), int))}
+    todo = [(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & np.isin(reason, [3, 4])))
+            if (int(t), int(d)) not in searched]
+    scene = str(arrays["scene"])
+    if not todo:
+        return scene, 0, 0, time.perf_counter() - t0
+    fam, seed, index = str(arrays["family"]), int(arrays["scene_seed"]), int(arrays["scene_index"])
+    spec = D.scenes_of(fam, index + 1, seed)[index]
+    assert spec.name == scene, (spec.name, scene)
+    flipped = 0
+    world = World(spec)
+    try:
+        streams = PickStreams(world)
+        for t, d in todo:
+            obj = str(arrays["targets"][t])
+            rng = L.label_rng(scene, obj, d, int(arrays["label_seed"]), "|search")
+            ok, why = L.search_feasible(world, streams, obj, DIRECTIONS[d], rng, seeds, ik_tries)
+            if ok:
+                direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
+                flipped += 1
+    finally:
+        world.close()
+    arrays.update(direction=direction, reason=reason,
+                  searched=np.array(sorted(searched | set(todo)), dtype=np.int16).reshape(-1, 2))
+    tmp = Path(src).with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, src)
+    return scene, len(todo), flipped, time.perf_counter() - t0
