@@ -15,12 +15,16 @@ from treetamp.cli_args import positive_int as _positive
 from treetamp.errors import InputError
 
 
+PICK_FAMILIES = ("open", "blocked", "unreachable", "cluttered")
+
+
 def add_datagen_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("datagen", help="generate scenes and label them with the real streams")
-    p.add_argument("--families", nargs="+", default=["open", "blocked", "unreachable", "cluttered"],
+    p.add_argument("--families", nargs="+", default=None,
                    help="families to label: any of `treetamp generate`'s, 'stacked' (stacking scenes with "
                         "their tower part built: boxes on boxes), 'placed' (scenes that set boxes down, "
-                        "part of the plan done), or 'all' for every one of them")
+                        "part of the plan done), or 'all' for every one of them (default: the pick families "
+                        f"{', '.join(PICK_FAMILIES)}; with --search-zeros, every family)")
     p.add_argument("--scenes", type=_positive, help="scenes per family (required unless --recheck-zeros)")
     p.add_argument("--seed", type=seed, help="scene seed: generate_scenes(family, N, seed) (required unless "
                    "--recheck-zeros)")
@@ -36,7 +40,8 @@ def add_datagen_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--recheck-threshold", type=fraction, default=0.3)
     p.add_argument("--search-zeros", metavar="SEEDS", type=_positive, default=None,
                    help="instead of labelling: give every 0 label of the dataset in --out not yet searched "
-                        "SEEDS uniform ring bases, 3 IK calls each (no model chooses which; in place)")
+                        "SEEDS uniform ring bases, 3 IK calls each (no model chooses which; in place; "
+                        "with --families, only their scenes, in that order)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_datagen)
     return p
@@ -46,6 +51,9 @@ def _datagen(args) -> int:
     from treetamp.heuristics.datagen import datagen, families
 
     known = families()
+    searching = args.families is not None
+    if args.families is None:       # labelling: the pick families; a search: every family
+        args.families = list(PICK_FAMILIES) if args.search_zeros is None else list(known)
     if "all" in args.families:
         args.families = list(known)
     bad = [f for f in args.families if f not in known]
@@ -69,7 +77,8 @@ def _datagen(args) -> int:
 
         if not (out / "shards").is_dir():
             raise InputError(f"no dataset (shards/) in {out} to search", str(out))
-        r = search_zeros(out, args.search_zeros, workers=args.workers, quiet=args.quiet)
+        r = search_zeros(out, args.search_zeros, workers=args.workers, quiet=args.quiet,
+                         families=args.families if searching else None)
         print(f"searched {r['zeros_checked']} zero labels in {r['scenes']} scenes of {out}: "
               f"{r['flipped_to_1']} were feasible ({r['elapsed_s']} s)")
         return 0

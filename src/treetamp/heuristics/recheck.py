@@ -86,17 +86,26 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
 
 
 def search_zeros(path, seeds: int = L.SEARCH_SEEDS, ik_tries: int = L.SEARCH_IK_TRIES, workers: int = 2,
-                 quiet: bool = False) -> dict:
+                 quiet: bool = False, families=None) -> dict:
     """Every 0 label (reason base or IK) of the dataset that no search has seen yet gets
     labels.search_feasible (`seeds` uniform ring seeds, `ik_tries` IK calls per free base),
-    in place; no model chooses which. Recorded in each shard ("searched") and the manifest."""
+    in place; no model chooses which. `families`: only their scenes, family by family in
+    that order (the search is long; the families that matter most can go first). Recorded in
+    each shard ("searched") and the manifest."""
     path = Path(path)
     files = D.shard_files(path)
+    if families is not None:
+        fam = {}
+        for f in files:
+            with np.load(f) as z:
+                fam[f] = str(z["family"])
+        files = sorted((f for f in files if fam[f] in families), key=lambda f: list(families).index(fam[f]))
     manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
     jobs = [(str(f), seeds, ik_tries) for f in files]
     t0 = time.perf_counter()
     n_checked, flipped = D.run_relabel_jobs(jobs, workers, "searching zeros", quiet, job=_search_job)
     manifest.setdefault("searches", []).append({"seeds": seeds, "ik_tries": ik_tries, "scenes": len(jobs),
+                                                "families": list(families) if families is not None else "all",
                                                 "zeros_checked": n_checked, "flipped_to_1": flipped,
                                                 "elapsed_s": round(time.perf_counter() - t0, 1)})
     (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
