@@ -71,9 +71,10 @@ models: $(STAMP)
 # The held-out sets the MODEL_CARD scores the networks on: C (seed 4000) and D (seed 5000),
 # each 10 scenes of every generated family and of `stacked`, 30 of `placed`, the full sweep;
 # then the zeros the shipped networks doubt rechecked, every zero searched with 3 000 ring
-# bases whatever a model thinks of it (~2 h on 2 cores: 647 of the ~1 130 zeros took 70 min),
-# and both sets scored as one (~20 min on 2 cores before the search). The card's sets had their zeros rechecked by versions 3, 7, 8 (C) and 8, 9, 3
-# (D) in turn, so a label or two may differ from this run's, which uses the shipped version.
+# bases whatever a model thinks of it, and both sets scored as one (~20 min on 2 cores, then
+# ~2 h for the search: 677 of the ~1 130 zeros took 80 min). The card's sets had their zeros
+# rechecked by versions 3, 7, 8 (C) and 8, 9, 3 (D) in turn, so a label or two may differ
+# from this run's, which uses the shipped version.
 HELDOUT := data/heldout
 heldout: $(STAMP)
 	for s in C:4000 D:5000; do d=$(HELDOUT)_$${s%%:*}; seed=$${s##*:}; \

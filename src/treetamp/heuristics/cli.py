@@ -51,9 +51,8 @@ def _datagen(args) -> int:
     from treetamp.heuristics.datagen import datagen, families
 
     known = families()
-    searching = args.families is not None
-    if args.families is None:       # labelling: the pick families; a search: every family
-        args.families = list(PICK_FAMILIES) if args.search_zeros is None else list(known)
+    given = args.families is not None       # a search without --families covers every shard
+    args.families = args.families or list(PICK_FAMILIES)
     if "all" in args.families:
         args.families = list(known)
     bad = [f for f in args.families if f not in known]
@@ -78,7 +77,7 @@ def _datagen(args) -> int:
         if not (out / "shards").is_dir():
             raise InputError(f"no dataset (shards/) in {out} to search", str(out))
         r = search_zeros(out, args.search_zeros, workers=args.workers, quiet=args.quiet,
-                         families=args.families if searching else None)
+                         families=args.families if given else None)
         print(f"searched {r['zeros_checked']} zero labels in {r['scenes']} scenes of {out}: "
               f"{r['flipped_to_1']} were feasible ({r['elapsed_s']} s)")
         return 0

@@ -96,6 +96,22 @@ def scene_of(family: str, count: int, seed: int, index: int):
     return _scenes_cached(family, count, seed)[index]
 
 
+def shard_spec(arrays: dict):
+    """The scene a shard's arrays were labelled on, regenerated from (family, seed, index)."""
+    fam, seed, index = str(arrays["family"]), int(arrays["scene_seed"]), int(arrays["scene_index"])
+    spec = scenes_of(fam, index + 1, seed)[index]
+    assert spec.name == str(arrays["scene"]), (spec.name, arrays["scene"])
+    return spec
+
+
+def write_shard(path, arrays: dict) -> None:
+    """Write a shard whole or not at all (a killed job leaves the old one or a .tmp file)."""
+    path = Path(path)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+
+
 def _job(args) -> tuple[str, int, int, float]:
     family, seed, index, count, label_seed, out, n_dense, ik_tries = args
     spec = scene_of(family, count, seed, index)
@@ -108,10 +124,7 @@ def _job(args) -> tuple[str, int, int, float]:
                   dense_bases=np.array(n_dense), dense_ik_tries=np.array(ik_tries),
                   feature_version=np.array(F.FEATURE_VERSION),
                   label_s=np.array(round(time.perf_counter() - t0, 3)))
-    path = Path(out) / "shards" / f"{spec.name}.npz"
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    write_shard(Path(out) / "shards" / f"{spec.name}.npz", arrays)
     return spec.name, len(lab.targets), len(lab.base_label), time.perf_counter() - t0
 
 
@@ -288,9 +301,7 @@ def add_reach(files) -> int:
         arrays["base_candidate"] = RC.candidates_of_samples(arrays["base_features"], arrays["base_direction"],
                                                            arrays["base_target"], spec, arrays["targets"])
         arrays["feature_version"] = np.array(F.FEATURE_VERSION)
-        tmp = f.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, f)
+        write_shard(f, arrays)
     return len(todo)
 
 
@@ -311,10 +322,8 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
     t0 = time.perf_counter()
     with np.load(src) as z:
         arrays = {k: z[k] for k in z.files}
-    fam, seed, index = str(arrays["family"]), int(arrays["scene_seed"]), int(arrays["scene_index"])
     label_seed = int(arrays["label_seed"])
-    spec = scenes_of(fam, index + 1, seed)[index]
-    assert spec.name == str(arrays["scene"]), (spec.name, arrays["scene"])
+    spec = shard_spec(arrays)
     direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
     todo = [(t, d) for t in range(direction.shape[0]) for d in range(5)
             if direction[t, d] == 0 and L.REASONS[reason[t, d]] in ("base", "ik")
@@ -351,17 +360,13 @@ def _relabel_job(args) -> tuple[str, int, int, float]:
         arrays["rechecked"] = np.array(sorted(swept | set(only)), dtype=np.int16).reshape(-1, 2)
     if proposals:
         arrays["proposals_checked"] = np.array(sorted(proposed | set(proposals)), dtype=np.int16).reshape(-1, 2)
-    path = Path(dst)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    write_shard(dst, arrays)
     return str(arrays["scene"]), len(todo), flipped, time.perf_counter() - t0
 
 
-def run_relabel_jobs(jobs, workers: int, label: str, quiet: bool, job=None) -> tuple[int, int]:
-    """Run `job` (default _relabel_job) over jobs (spawned workers when workers > 1) with a
-    progress line; returns (zeros checked, zeros found feasible)."""
-    job = job or _relabel_job
+def run_relabel_jobs(jobs, workers: int, label: str, quiet: bool, job=_relabel_job) -> tuple[int, int]:
+    """Run `job` over jobs (spawned workers when workers > 1) with a progress line; returns
+    (zeros checked, zeros found feasible)."""
     bar = ProgressLine(len(jobs), label=label, enabled=not quiet)
     n_todo = n_flip = 0
     pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None

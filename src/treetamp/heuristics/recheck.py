@@ -12,7 +12,6 @@ for every model.
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
@@ -129,17 +128,14 @@ def _search_job(args) -> tuple[str, int, int, float]:
     scene = str(arrays["scene"])
     if not todo:
         return scene, 0, 0, time.perf_counter() - t0
-    fam, seed, index = str(arrays["family"]), int(arrays["scene_seed"]), int(arrays["scene_index"])
-    spec = D.scenes_of(fam, index + 1, seed)[index]
-    assert spec.name == scene, (spec.name, scene)
     flipped = 0
-    world = World(spec)
+    world = World(D.shard_spec(arrays))
     try:
         streams = PickStreams(world)
         for t, d in todo:
             obj = str(arrays["targets"][t])
             rng = L.label_rng(scene, obj, d, int(arrays["label_seed"]), "|search")
-            ok, why = L.search_feasible(world, streams, obj, DIRECTIONS[d], rng, seeds, ik_tries)
+            ok, _ = L.search_feasible(world, streams, obj, DIRECTIONS[d], rng, seeds, ik_tries)
             if ok:
                 direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
                 flipped += 1
@@ -147,7 +143,5 @@ def _search_job(args) -> tuple[str, int, int, float]:
         world.close()
     arrays.update(direction=direction, reason=reason,
                   searched=np.array(sorted(searched | set(todo)), dtype=np.int16).reshape(-1, 2))
-    tmp = Path(src).with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, src)
+    D.write_shard(src, arrays)
     return scene, len(todo), flipped, time.perf_counter() - t0
