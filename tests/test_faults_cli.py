@@ -61,6 +61,8 @@ def no_planning(monkeypatch):
     (["datagen", "--scenes", "1", "--seed", "-1", "--out", "d"], "--seed"),
     (["datagen", "--scenes", "1", "--seed", "0", "--out", "d", "--label-seed", "-2"], "--label-seed"),
     (["datagen", "--out", "d", "--recheck-zeros", "m", "--recheck-threshold", "nan"], "--recheck-threshold"),
+    (["datagen", "--out", "d", "--guide-zeros", "m", "--guide-proposals", "0"], "--guide-proposals"),
+    (["datagen", "--out", "d", "--guide-zeros", "m"], "no dataset"),
     (["train", "data", "--out", "no/such/dir/m"], "no/such/dir"),
     (["train", "data", "--out", "m", "--seed", "-1"], "--seed"),
     (["eval-model", "--scenes", "open", "--seed", "-4"], "--seed"),

@@ -7,7 +7,7 @@ import pytest
 from treetamp.errors import InputError
 from treetamp.heuristics import datagen as D
 from treetamp.heuristics import reach as RC
-from treetamp.heuristics.recheck import recheck_zeros, search_zeros
+from treetamp.heuristics.recheck import guide_zeros, recheck_zeros, search_zeros
 
 
 @pytest.fixture(scope="module")
@@ -91,3 +91,24 @@ def test_search_zeros_finds_a_hidden_positive_and_runs_once(dataset, tmp_path):
         assert np.array_equal(z["base_label"], arrays["base_label"])
     assert search_zeros(tmp_path, seeds=200, ik_tries=1, workers=1, quiet=True)["zeros_checked"] == 0
     assert len(json.loads((tmp_path / "manifest.json").read_text())["searches"]) == 2
+
+
+def test_guide_zeros_finds_a_hidden_positive_with_the_base_network(dataset, tmp_path):
+    # The same hidden positive: the shipped base network's best few of the ring seeds must give
+    # its grasp back; every zero is guided once, and nothing but the labels changes.
+    with np.load(dataset / "shards" / "open-5-000.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    y = arrays["direction"].copy()
+    t, d = (int(v[0]) for v in np.nonzero(y == 1))
+    hidden = dict(arrays, direction=y.copy(), reason=arrays["reason"].copy())
+    hidden["direction"][t, d], hidden["reason"][t, d] = 0, 4
+    (tmp_path / "shards").mkdir()
+    np.savez_compressed(tmp_path / "shards" / "open-5-000.npz", **hidden)
+    zeros = int(((hidden["direction"] == 0) & np.isin(hidden["reason"], [3, 4])).sum())
+    r = guide_zeros(tmp_path, None, seeds=500, proposals=3, workers=1, quiet=True)
+    with np.load(tmp_path / "shards" / "open-5-000.npz") as z:
+        assert z["direction"][t, d] == 1 and np.all(z["direction"][y == 1] == 1)
+        assert len(z["guided"]) == zeros == r["zeros_checked"] and r["flipped_to_1"] >= 1
+        assert np.array_equal(z["base_label"], arrays["base_label"]) and np.array_equal(z["images"], arrays["images"])
+    assert guide_zeros(tmp_path, None, seeds=500, workers=1, quiet=True)["zeros_checked"] == 0
+    assert len(json.loads((tmp_path / "manifest.json").read_text())["guided"]) == 2

@@ -42,6 +42,12 @@ def add_datagen_parser(sub) -> argparse.ArgumentParser:
                    help="instead of labelling: give every 0 label of the dataset in --out not yet searched "
                         "SEEDS uniform ring bases, 3 IK calls each (no model chooses which; in place; "
                         "with --families, only their scenes, in that order)")
+    p.add_argument("--guide-zeros", metavar="MODELS", default=None,
+                   help="instead of labelling: give every 0 label of the dataset in --out not yet guided IK "
+                        "from the bases the base network in MODELS scores best of --guide-seeds ring seeds "
+                        "(in place; for training sets, fast)")
+    p.add_argument("--guide-seeds", type=_positive, default=2000)
+    p.add_argument("--guide-proposals", type=_positive, default=3, help="free bases tried per guided 0 label")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_datagen)
     return p
@@ -79,6 +85,16 @@ def _datagen(args) -> int:
         r = search_zeros(out, args.search_zeros, workers=args.workers, quiet=args.quiet,
                          families=args.families if given else None)
         print(f"searched {r['zeros_checked']} zero labels in {r['scenes']} scenes of {out}: "
+              f"{r['flipped_to_1']} were feasible ({r['elapsed_s']} s)")
+        return 0
+    if args.guide_zeros is not None:
+        from treetamp.heuristics.recheck import guide_zeros
+
+        if not (out / "shards").is_dir():
+            raise InputError(f"no dataset (shards/) in {out} to guide", str(out))
+        r = guide_zeros(out, args.guide_zeros, args.guide_seeds, args.guide_proposals, workers=args.workers,
+                        quiet=args.quiet)
+        print(f"guided {r['zeros_checked']} zero labels in {r['scenes']} scenes of {out}: "
               f"{r['flipped_to_1']} were feasible ({r['elapsed_s']} s)")
         return 0
     if args.scenes is None or args.seed is None:

@@ -99,7 +99,10 @@ def scene_of(family: str, count: int, seed: int, index: int):
 def shard_spec(arrays: dict):
     """The scene a shard's arrays were labelled on, regenerated from (family, seed, index)."""
     fam, seed, index = str(arrays["family"]), int(arrays["scene_seed"]), int(arrays["scene_index"])
-    spec = scenes_of(fam, index + 1, seed)[index]
+    # Scenes are generated in sequence from one rng: scene i costs all before it. Rounding the
+    # count up to a power of two, cached, makes a process that reads many shards of a family
+    # (relabel, search) generate ~2n scenes in all instead of n^2 / 2.
+    spec = scene_of(fam, 1 << index.bit_length(), seed, index)
     assert spec.name == str(arrays["scene"]), (spec.name, arrays["scene"])
     return spec
 

@@ -11,12 +11,14 @@ for every model.
 """
 from __future__ import annotations
 
+import functools
 import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from treetamp.engine.kinds import Failed
 from treetamp.heuristics import datagen as D
 from treetamp.heuristics import labels as L
 
@@ -145,3 +147,120 @@ def _search_job(args) -> tuple[str, int, int, float]:
                   searched=np.array(sorted(searched | set(todo)), dtype=np.int16).reshape(-1, 2))
     D.write_shard(src, arrays)
     return scene, len(todo), flipped, time.perf_counter() - t0
+
+
+# The base-network-guided search of every 0 label (`datagen --guide-zeros`): of the 41 held-out
+# zeros the 3 000-seed search found feasible, the base network's best of 2 000 uniform ring seeds
+# gave the grasp for 27, its best 3 for 31: the search finds most of those zeros in a few IK calls,
+# cheap enough for the whole training set (~0.1 s a zero), where the model-free one is ~15 s.
+GUIDE_SEEDS = 2000
+GUIDE_PROPOSALS = 3
+
+
+def guide_zeros(path, models_dir=None, seeds: int = GUIDE_SEEDS, proposals: int = GUIDE_PROPOSALS,
+                ik_tries: int = L.SEARCH_IK_TRIES, workers: int = 2, quiet: bool = False) -> dict:
+    """Every 0 label (reason base or IK) of the dataset not yet guided gets IK (`ik_tries` calls)
+    from the `proposals` free bases of `seeds` uniform ring seeds that the base network of
+    `models_dir` scores best, in place. For training sets: a grasp found is right whatever
+    proposed the base, but the zeros it finds are the ones this base network already
+    favours, so a held-out set is searched with search_zeros. Recorded in each shard
+    ("guided") and the manifest."""
+    path = Path(path)
+    manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
+    jobs = [(str(f), str(models_dir) if models_dir is not None else None, seeds, proposals, ik_tries)
+            for f in D.shard_files(path)]
+    t0 = time.perf_counter()
+    n_checked, flipped = D.run_relabel_jobs(jobs, workers, "guiding zeros", quiet, job=_guide_job)
+    manifest.setdefault("guided", []).append({"models": str(models_dir), "seeds": seeds, "proposals": proposals,
+                                              "ik_tries": ik_tries, "scenes": len(jobs),
+                                              "zeros_checked": n_checked, "flipped_to_1": flipped,
+                                              "elapsed_s": round(time.perf_counter() - t0, 1)})
+    (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return manifest["guided"][-1]
+
+
+def guided_feasible(world, streams, spec, obj: str, di: int, base_probs, rng, seeds: int, proposals: int,
+                    ik_tries: int) -> bool:
+    """Whether IK succeeds from one of the `proposals` best-scored free bases of `seeds` uniform
+    ring seeds; base_probs(candidate_features) -> (n,) scores them (the base network)."""
+    from treetamp.heuristics import reach as RC
+    from treetamp.streams import ring as RG
+    from treetamp.world.types import DIRECTIONS
+
+    d = DIRECTIONS[di]
+    g = streams.grasp(obj, d)
+    if isinstance(g, Failed):
+        return False
+    ring = streams.ring(obj, g)
+    if ring is None:
+        return False
+    tcp = streams.grasp_matrix(obj, g)[:3, 3]
+    s = rng.random((seeds, 3))
+    bx, by, byaw = RG.base_from_seed(tcp[0], tcp[1], ring, s[:, 0], s[:, 1], s[:, 2], np)
+    x, y, _, yaw = world.box_poses[obj]
+    c, sn = np.cos(yaw), np.sin(yaw)
+    local = np.stack([c * (bx - x) + sn * (by - y), -sn * (bx - x) + c * (by - y), byaw - yaw], axis=1)
+    box = spec.box(obj)
+    cand = RC.candidate_features(local, RC.tool_point(d, box.size), spec.bottom(box), d, RC.surroundings(spec, obj),
+                                 RC.grasp_yaw(d, box.size))
+    p = np.where(cand[:, 0] > 0.5, base_probs(cand), -1.0)
+    tried = 0
+    for i in np.argsort(-p, kind="stable"):
+        if p[i] < 0 or tried >= proposals:
+            break
+        q = streams.base_position(obj, g, s[i])
+        if isinstance(q, Failed):         # the exact check disagrees with the footprint's
+            continue
+        tried += 1
+        for _ in range(ik_tries):
+            if not isinstance(streams.inverse_kinematics(obj, g, q, rng), Failed):
+                return True
+    return False
+
+
+def _guide_job(args) -> tuple[str, int, int, float]:
+    """guide_zeros on one shard: (shard, models, seeds, proposals, ik_tries) -> (scene, zeros
+    guided, flipped, s)."""
+    from treetamp.heuristics.nn import base_inputs
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+
+    src, models_dir, seeds, proposals, ik_tries = args
+    t0 = time.perf_counter()
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
+    guided = {(int(t), int(d)) for t, d in arrays.get("guided", np.zeros((0, 2), int))}
+    todo = [(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & np.isin(reason, [3, 4])))
+            if (int(t), int(d)) not in guided]
+    scene = str(arrays["scene"])
+    if not todo:
+        return scene, 0, 0, time.perf_counter() - t0
+    models = _models(models_dir)
+    spec = D.shard_spec(arrays)
+    flipped = 0
+    world = World(spec)
+    try:
+        streams = PickStreams(world)
+        for t, d in todo:
+            obj = str(arrays["targets"][t])
+            reach = arrays["reach"][t, d]
+            rng = L.label_rng(scene, obj, d, int(arrays["label_seed"]), "|guide")
+            if guided_feasible(world, streams, spec, obj, d,
+                               lambda c: models.base_probs(d, base_inputs(c, np.repeat(reach[None], len(c), 0))),
+                               rng, seeds, proposals, ik_tries):
+                direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
+                flipped += 1
+    finally:
+        world.close()
+    arrays.update(direction=direction, reason=reason,
+                  guided=np.array(sorted(guided | set(todo)), dtype=np.int16).reshape(-1, 2))
+    D.write_shard(src, arrays)
+    return scene, len(todo), flipped, time.perf_counter() - t0
+
+
+@functools.lru_cache(maxsize=2)
+def _models(models_dir):
+    from treetamp.heuristics.nn import Models
+
+    return Models.load(models_dir)
