@@ -43,12 +43,13 @@ bench-standard: $(STAMP)
 	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
 		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
 
-# The every-family networks (MODEL_CARD.md's version 12) from nothing (issue 22, item 5; the
+# The every-family networks (MODEL_CARD.md's version 14) from nothing (issue 22, item 5; the
 # card says what each step gives and how long it took): 200 scenes of each generated family
 # and of `stacked` at seed 1000, labelled by the simulator with the cheap sweep; a first
 # model trained on them; the zeros it doubts given the full sweep and IK from its best
 # ring-grid poses; then 400 scenes halfway through a plan (`placed`), a second model, its
-# doubted zeros, a third model, its doubted zeros, the final model. Writes data/train/
+# doubted zeros, a third model, its doubted zeros, a fourth model (version 12), every zero
+# given IK from the bases its base network ranks best (--guide-zeros), the final model. Writes data/train/
 # (labels, resumable: a stopped `make models` goes on where it stopped) and data/models/;
 # the shipped src/treetamp/data/models/heuristics.npz is left alone.
 TRAIN := data/train
@@ -66,14 +67,16 @@ models: $(STAMP)
 	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/second $(RECHECK)
 	test -f $(TRAIN)/third/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/third
 	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/third $(RECHECK)
+	test -f $(TRAIN)/fourth/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/fourth
+	$(BIN)/treetamp datagen --guide-zeros $(TRAIN)/fourth --workers 2 --out $(TRAIN)
 	$(BIN)/treetamp train $(TRAIN) --out data/models
 
 # The held-out sets the MODEL_CARD scores the networks on: C (seed 4000) and D (seed 5000),
 # each 10 scenes of every generated family and of `stacked`, 30 of `placed`, the full sweep;
 # then the zeros the shipped networks doubt rechecked, every zero searched with 3 000 ring
 # bases whatever a model thinks of it, and both sets scored as one (~20 min on 2 cores, then
-# ~2 h for the search: 677 of the ~1 130 zeros took 80 min). The card's sets had their zeros
-# rechecked by versions 3, 7, 8 (C) and 8, 9, 3 (D) in turn, so a label or two may differ
+# ~2 h 10 min for the search of all 1 133 zeros). The card's sets had their zeros
+# rechecked by versions 3, 7, 8, 12 (C) and 8, 9, 3, 12 (D) in turn, so a label or two may differ
 # from this run's, which uses the shipped version.
 HELDOUT := data/heldout
 heldout: $(STAMP)
