@@ -72,9 +72,9 @@ def test_a_later_run_keeps_the_record_of_rechecks(dataset):
     assert after["rechecks"] == before and len(after["runs"]) >= 2
 
 
-def test_search_zeros_finds_a_hidden_positive_and_runs_once(dataset, tmp_path):
-    # A positive relabelled 0 (reason IK) is a zero known to be wrong: the model-free search
-    # must find its grasp again, and leave the true positives and the shard's other data alone.
+def _hide_a_positive(dataset, tmp_path):
+    """open-5-000 copied to tmp_path with its first positive relabelled 0 (reason IK): a zero
+    known to be wrong. -> (the shard's arrays, their labels, t, d, the copy's zeros)."""
     with np.load(dataset / "shards" / "open-5-000.npz") as z:
         arrays = {k: z[k] for k in z.files}
     y = arrays["direction"].copy()
@@ -84,6 +84,13 @@ def test_search_zeros_finds_a_hidden_positive_and_runs_once(dataset, tmp_path):
     (tmp_path / "shards").mkdir()
     np.savez_compressed(tmp_path / "shards" / "open-5-000.npz", **hidden)
     zeros = int(((hidden["direction"] == 0) & np.isin(hidden["reason"], [3, 4])).sum())
+    return arrays, y, t, d, zeros
+
+
+def test_search_zeros_finds_a_hidden_positive_and_runs_once(dataset, tmp_path):
+    # A positive relabelled 0 (reason IK) is a zero known to be wrong: the model-free search
+    # must find its grasp again, and leave the true positives and the shard's other data alone.
+    arrays, y, t, d, zeros = _hide_a_positive(dataset, tmp_path)
     r = search_zeros(tmp_path, seeds=200, ik_tries=1, workers=1, quiet=True)
     with np.load(tmp_path / "shards" / "open-5-000.npz") as z:
         assert z["direction"][t, d] == 1 and np.all(z["direction"][y == 1] == 1)
@@ -96,15 +103,7 @@ def test_search_zeros_finds_a_hidden_positive_and_runs_once(dataset, tmp_path):
 def test_guide_zeros_finds_a_hidden_positive_with_the_base_network(dataset, tmp_path):
     # The same hidden positive: the shipped base network's best few of the ring seeds must give
     # its grasp back; every zero is guided once, and nothing but the labels changes.
-    with np.load(dataset / "shards" / "open-5-000.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    y = arrays["direction"].copy()
-    t, d = (int(v[0]) for v in np.nonzero(y == 1))
-    hidden = dict(arrays, direction=y.copy(), reason=arrays["reason"].copy())
-    hidden["direction"][t, d], hidden["reason"][t, d] = 0, 4
-    (tmp_path / "shards").mkdir()
-    np.savez_compressed(tmp_path / "shards" / "open-5-000.npz", **hidden)
-    zeros = int(((hidden["direction"] == 0) & np.isin(hidden["reason"], [3, 4])).sum())
+    arrays, y, t, d, zeros = _hide_a_positive(dataset, tmp_path)
     r = guide_zeros(tmp_path, None, seeds=500, proposals=3, workers=1, quiet=True)
     with np.load(tmp_path / "shards" / "open-5-000.npz") as z:
         assert z["direction"][t, d] == 1 and np.all(z["direction"][y == 1] == 1)

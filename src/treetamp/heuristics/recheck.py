@@ -115,18 +115,31 @@ def search_zeros(path, seeds: int = L.SEARCH_SEEDS, ik_tries: int = L.SEARCH_IK_
 
 def _search_job(args) -> tuple[str, int, int, float]:
     """search_zeros on one shard: (shard, seeds, ik_tries) -> (scene, zeros searched, flipped, s)."""
-    from treetamp.streams.pick import PickStreams
-    from treetamp.world.sim import World
     from treetamp.world.types import DIRECTIONS
 
     src, seeds, ik_tries = args
+
+    def feasible(world, streams, arrays, obj, t, d, rng):
+        return L.search_feasible(world, streams, obj, DIRECTIONS[d], rng, seeds, ik_tries)[0]
+
+    return _zero_pass(src, "searched", "|search", feasible)
+
+
+def _zero_pass(src, key: str, tag: str, feasible) -> tuple[str, int, int, float]:
+    """One shard's 0 labels (reason base or IK) not yet in its `key` list: each flipped to 1
+    where feasible(world, streams, arrays, obj, t, d, rng) finds a grasp (rng: labels.label_rng
+    with `tag`), then all of them added to `key`, the shard rewritten whole. -> (scene, zeros,
+    flipped, s)."""
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+
     t0 = time.perf_counter()
     with np.load(src) as z:
         arrays = {k: z[k] for k in z.files}
     direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
-    searched = {(int(t), int(d)) for t, d in arrays.get("searched", np.zeros((0, 2), int))}
+    seen = {(int(t), int(d)) for t, d in arrays.get(key, np.zeros((0, 2), int))}
     todo = [(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & np.isin(reason, [3, 4])))
-            if (int(t), int(d)) not in searched]
+            if (int(t), int(d)) not in seen]
     scene = str(arrays["scene"])
     if not todo:
         return scene, 0, 0, time.perf_counter() - t0
@@ -136,15 +149,14 @@ def _search_job(args) -> tuple[str, int, int, float]:
         streams = PickStreams(world)
         for t, d in todo:
             obj = str(arrays["targets"][t])
-            rng = L.label_rng(scene, obj, d, int(arrays["label_seed"]), "|search")
-            ok, _ = L.search_feasible(world, streams, obj, DIRECTIONS[d], rng, seeds, ik_tries)
-            if ok:
+            rng = L.label_rng(scene, obj, d, int(arrays["label_seed"]), tag)
+            if feasible(world, streams, arrays, obj, t, d, rng):
                 direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
                 flipped += 1
     finally:
         world.close()
-    arrays.update(direction=direction, reason=reason,
-                  searched=np.array(sorted(searched | set(todo)), dtype=np.int16).reshape(-1, 2))
+    arrays.update({"direction": direction, "reason": reason,
+                   key: np.array(sorted(seen | set(todo)), dtype=np.int16).reshape(-1, 2)})
     D.write_shard(src, arrays)
     return scene, len(todo), flipped, time.perf_counter() - t0
 
@@ -222,41 +234,17 @@ def _guide_job(args) -> tuple[str, int, int, float]:
     """guide_zeros on one shard: (shard, models, seeds, proposals, ik_tries) -> (scene, zeros
     guided, flipped, s)."""
     from treetamp.heuristics.nn import base_inputs
-    from treetamp.streams.pick import PickStreams
-    from treetamp.world.sim import World
 
     src, models_dir, seeds, proposals, ik_tries = args
-    t0 = time.perf_counter()
-    with np.load(src) as z:
-        arrays = {k: z[k] for k in z.files}
-    direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
-    guided = {(int(t), int(d)) for t, d in arrays.get("guided", np.zeros((0, 2), int))}
-    todo = [(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & np.isin(reason, [3, 4])))
-            if (int(t), int(d)) not in guided]
-    scene = str(arrays["scene"])
-    if not todo:
-        return scene, 0, 0, time.perf_counter() - t0
     models = _models(models_dir)
-    spec = D.shard_spec(arrays)
-    flipped = 0
-    world = World(spec)
-    try:
-        streams = PickStreams(world)
-        for t, d in todo:
-            obj = str(arrays["targets"][t])
-            reach = arrays["reach"][t, d]
-            rng = L.label_rng(scene, obj, d, int(arrays["label_seed"]), "|guide")
-            if guided_feasible(world, streams, spec, obj, d,
+
+    def feasible(world, streams, arrays, obj, t, d, rng):
+        reach = arrays["reach"][t, d]
+        return guided_feasible(world, streams, world.spec, obj, d,
                                lambda c: models.base_probs(d, base_inputs(c, np.repeat(reach[None], len(c), 0))),
-                               rng, seeds, proposals, ik_tries):
-                direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
-                flipped += 1
-    finally:
-        world.close()
-    arrays.update(direction=direction, reason=reason,
-                  guided=np.array(sorted(guided | set(todo)), dtype=np.int16).reshape(-1, 2))
-    D.write_shard(src, arrays)
-    return scene, len(todo), flipped, time.perf_counter() - t0
+                               rng, seeds, proposals, ik_tries)
+
+    return _zero_pass(src, "guided", "|guide", feasible)
 
 
 @functools.lru_cache(maxsize=2)
