@@ -43,7 +43,7 @@ def measure(world, streams, obj: str, d: int, rng, seeds: int) -> tuple[int, int
 
 
 def measure_set(folder: str, families, seeds: int, done: dict, out) -> None:
-    from treetamp.heuristics.datagen import scenes_of, shard_files
+    from treetamp.heuristics.datagen import shard_files, shard_spec
     from treetamp.streams.pick import PickStreams
     from treetamp.world.sim import World
 
@@ -51,11 +51,12 @@ def measure_set(folder: str, families, seeds: int, done: dict, out) -> None:
     for f in shard_files(folder):
         with np.load(f) as z:
             fam, y, targets = str(z["family"]), z["direction"], [str(t) for t in z["targets"]]
-            seed, index, scene = int(z["scene_seed"]), int(z["scene_index"]), str(z["scene"])
+            scene = str(z["scene"])
+            ids = {k: z[k] for k in ("family", "scene_seed", "scene_index", "scene")}
         todo = [(int(t), int(d)) for t, d in zip(*np.nonzero(y == 1)) if f"{tag}:{scene}:{t}:{d}" not in done]
         if fam not in families or not todo:
             continue
-        world = World(scenes_of(fam, index + 1, seed)[index])
+        world = World(shard_spec(ids))
         try:
             streams = PickStreams(world)
             for t, d in todo:
