@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import json
+import multiprocessing as mp
 import time
 from pathlib import Path
 
@@ -21,6 +22,7 @@ import numpy as np
 from treetamp.engine.kinds import Failed
 from treetamp.heuristics import datagen as D
 from treetamp.heuristics import labels as L
+from treetamp.progress import ProgressLine
 
 PROPOSALS = 20      # ring-grid cells per doubted 0 label that recheck_zeros tries IK from
 
@@ -76,7 +78,7 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
         jobs.append((str(f), str(f), n_dense, L.DENSE_IK_TRIES, only, props))
         n_checked += len(only)
     t0 = time.perf_counter()
-    _, flipped = D.run_relabel_jobs(jobs, workers, "rechecking zeros", quiet)
+    _, flipped = run_shard_jobs(jobs, workers, "rechecking zeros", quiet)
     manifest.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
                                          "zeros_checked": n_checked, "flipped_to_1": flipped,
                                          "proposals": proposals,
@@ -104,7 +106,7 @@ def search_zeros(path, seeds: int = L.SEARCH_SEEDS, ik_tries: int = L.SEARCH_IK_
     manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
     jobs = [(str(f), seeds, ik_tries) for f in files]
     t0 = time.perf_counter()
-    n_checked, flipped = D.run_relabel_jobs(jobs, workers, "searching zeros", quiet, job=_search_job)
+    n_checked, flipped = run_shard_jobs(jobs, workers, "searching zeros", quiet, job=_search_job)
     manifest.setdefault("searches", []).append({"seeds": seeds, "ik_tries": ik_tries, "scenes": len(jobs),
                                                 "families": list(families) if families is not None else "all",
                                                 "zeros_checked": n_checked, "flipped_to_1": flipped,
@@ -182,7 +184,7 @@ def guide_zeros(path, models_dir=None, seeds: int = GUIDE_SEEDS, proposals: int 
     jobs = [(str(f), str(models_dir) if models_dir is not None else None, seeds, proposals, ik_tries)
             for f in D.shard_files(path)]
     t0 = time.perf_counter()
-    n_checked, flipped = D.run_relabel_jobs(jobs, workers, "guiding zeros", quiet, job=_guide_job)
+    n_checked, flipped = run_shard_jobs(jobs, workers, "guiding zeros", quiet, job=_guide_job)
     manifest.setdefault("guided", []).append({"models": str(models_dir), "seeds": seeds, "proposals": proposals,
                                               "ik_tries": ik_tries, "scenes": len(jobs),
                                               "zeros_checked": n_checked, "flipped_to_1": flipped,
@@ -252,3 +254,73 @@ def _models(models_dir):
     from treetamp.heuristics.nn import Models
 
     return Models.load(models_dir)
+
+
+def _recheck_job(args) -> tuple[str, int, int, float]:
+    """recheck_zeros on one shard: the dense sweep (labels.dense_feasible, the first n_dense
+    bases of labels.DENSE_SWEEP) on the 0 labels in `only` whose reason is "base" or "ik",
+    skipping a dense sweep already run on a pair; with `proposals` {(t, d): poses}, IK is
+    also tried from those base poses (labels.poses_feasible)."""
+    src, dst, n_dense, ik_tries, only, proposals = args
+    from treetamp.streams.pick import PickStreams
+    from treetamp.world.sim import World
+    from treetamp.world.types import DIRECTIONS
+
+    t0 = time.perf_counter()
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    label_seed = int(arrays["label_seed"])
+    spec = D.shard_spec(arrays)
+    direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
+    todo = [(t, d) for t in range(direction.shape[0]) for d in range(5)
+            if direction[t, d] == 0 and L.REASONS[reason[t, d]] in ("base", "ik")
+            and (t, d) in only]
+    swept = {(int(a), int(b)) for a, b in arrays.get("rechecked", np.zeros((0, 2), int))}
+    proposed = {(int(a), int(b)) for a, b in arrays.get("proposals_checked", np.zeros((0, 2), int))}
+    flipped = 0
+    if todo:
+        world = World(spec)
+        try:
+            streams = PickStreams(world)
+            for t, d in todo:
+                obj = str(arrays["targets"][t])
+                ok, why = False, L.REASONS[reason[t, d]]
+                if (t, d) not in swept:
+                    ok, why = L.dense_feasible(world, streams, obj, DIRECTIONS[d],
+                                               L.label_rng(spec.name, obj, d, label_seed, "|dense"),
+                                               L.DENSE_SWEEP[:n_dense], ik_tries)
+                if not ok and (t, d) in proposals:
+                    ok = L.poses_feasible(world, streams, obj, DIRECTIONS[d],
+                                          L.label_rng(spec.name, obj, d, label_seed, "|proposals"), proposals[(t, d)],
+                                          ik_tries)
+                if ok:
+                    direction[t, d], reason[t, d] = 1, L.REASONS.index("ok")
+                    flipped += 1
+                elif L.REASONS[reason[t, d]] == "base":
+                    reason[t, d] = L.REASONS.index(why)
+        finally:
+            world.close()
+    arrays.update(direction=direction, reason=reason, label_version=np.array(L.LABEL_VERSION))
+    arrays["rechecked"] = np.array(sorted(swept | set(only)), dtype=np.int16).reshape(-1, 2)
+    if proposals:
+        arrays["proposals_checked"] = np.array(sorted(proposed | set(proposals)), dtype=np.int16).reshape(-1, 2)
+    D.write_shard(dst, arrays)
+    return str(arrays["scene"]), len(todo), flipped, time.perf_counter() - t0
+
+
+def run_shard_jobs(jobs, workers: int, label: str, quiet: bool, job=_recheck_job) -> tuple[int, int]:
+    """Run `job` over jobs (spawned workers when workers > 1) with a progress line; returns
+    (zeros checked, zeros found feasible)."""
+    bar = ProgressLine(len(jobs), label=label, enabled=not quiet)
+    n_todo = n_flip = 0
+    pool = mp.get_context("spawn").Pool(workers) if workers > 1 else None
+    try:
+        for name, nt, nf, _dt in (pool.imap_unordered(job, jobs) if pool else map(job, jobs)):
+            n_todo, n_flip = n_todo + nt, n_flip + nf
+            bar.advance(1, f"{name} {nf}/{nt} flipped")
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+        bar.close()
+    return n_todo, n_flip
