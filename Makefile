@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-rearrange bench-standard models heldout clean
+.PHONY: demo test bench bench-rearrange bench-standard models heldout heldout-e clean
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $$(command -v $(PY) || command -v python3) -m venv $(VENV)
@@ -87,6 +87,17 @@ heldout: $(STAMP)
 			--out $$d && \
 		$(BIN)/treetamp datagen --search-zeros 3000 --workers 2 --out $$d || exit 1; done
 	$(BIN)/treetamp eval-model --scenes $(HELDOUT)_C $(HELDOUT)_D
+	$(MAKE) heldout-e
+
+# A third held-out set, E (seed 6000), for the two families closest to 0.97 on C + D: 40 packing
+# and 20 open scenes, labelled, every zero searched as above, no model asked (~4 min, then
+# ~35 min packing's search and ~20 min open's), scored alone and with C + D.
+heldout-e: $(STAMP)
+	$(BIN)/treetamp datagen --families packing --scenes 40 --seed 6000 --workers 2 --out $(HELDOUT)_E
+	$(BIN)/treetamp datagen --families open --scenes 20 --seed 6000 --workers 2 --out $(HELDOUT)_E
+	$(BIN)/treetamp datagen --search-zeros 3000 --workers 2 --out $(HELDOUT)_E
+	$(BIN)/treetamp eval-model --scenes $(HELDOUT)_E
+	$(BIN)/treetamp eval-model --scenes $(HELDOUT)_C $(HELDOUT)_D $(HELDOUT)_E
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info
