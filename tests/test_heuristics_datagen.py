@@ -72,6 +72,15 @@ def test_a_later_run_keeps_the_record_of_rechecks(dataset):
     assert after["rechecks"] == before and len(after["runs"]) >= 2
 
 
+def test_a_later_run_keeps_every_record_of_the_zeros(dataset):
+    # Searches and guided passes are history like rechecks: a run adding scenes keeps them.
+    D.record(dataset, "searches", {"seeds": 1})
+    D.record(dataset, "guided", {"seeds": 2})
+    D.datagen(["open"], 1, 5, dataset, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
+    after = json.loads((dataset / "manifest.json").read_text())
+    assert after["searches"][-1] == {"seeds": 1} and after["guided"][-1] == {"seeds": 2}
+
+
 def _hide_a_positive(dataset, tmp_path):
     """open-5-000 copied to tmp_path with its first positive relabelled 0 (reason IK): a zero
     known to be wrong. -> (the shard's arrays, their labels, t, d, the copy's zeros)."""

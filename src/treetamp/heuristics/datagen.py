@@ -107,6 +107,24 @@ def shard_spec(arrays: dict):
     return spec
 
 
+# The manifest's lists of what was done to the folder: label runs, then the passes over its
+# zeros (recheck.recheck_zeros, search_zeros, guide_zeros).
+RECORDS = ("runs", "rechecks", "searches", "guided")
+
+
+def read_manifest(folder) -> dict:
+    path = Path(folder) / "manifest.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def record(folder, key: str, entry: dict) -> dict:
+    """Append entry to the manifest's `key` list (one of RECORDS) and write it; -> entry."""
+    manifest = read_manifest(folder)
+    manifest.setdefault(key, []).append(entry)
+    (Path(folder) / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return entry
+
+
 def write_shard(path, arrays: dict) -> None:
     """Write a shard whole or not at all (a killed job leaves the old one or a .tmp file)."""
     path = Path(path)
@@ -146,9 +164,9 @@ def datagen(families, scenes: int, seed: int, out, workers: int = 2, label_seed:
                 "dense_sweep_bases": n_dense, "dense_ik_tries": dense_ik_tries,
                 "image": {"res": F.RES, "fine_window_m": F.FINE_WINDOW, "coarse_window_m": F.COARSE_WINDOW},
                 "versions": versions(), "command": " ".join(sys.argv)}
-    old = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").exists() else {}
-    # A run that adds scenes keeps the folder's history: its runs and the rechecks of its zeros.
-    manifest.update({k: old[k] for k in ("runs", "rechecks") if k in old})
+    old = read_manifest(out)
+    # A run that adds scenes keeps the folder's history: its runs and every pass over its zeros.
+    manifest.update({k: old[k] for k in RECORDS if k in old})
     manifest.setdefault("runs", [])
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
     jobs = []

@@ -55,6 +55,12 @@ LABEL_VERSION = 2
 REASONS = ("ok", "geometry", "grasp", "base", "ik", "covered")
 
 
+def unproven_zeros(direction: np.ndarray, reason: np.ndarray) -> np.ndarray:
+    """Mask of the 0 labels a deeper search could still flip: reason base or IK (the others,
+    the box's shape, the hand probe and a covered box, are exact)."""
+    return (direction == 0) & np.isin(reason, [REASONS.index("base"), REASONS.index("ik")])
+
+
 def label_rng(scene: str, obj: str, d: int, seed: int, tag: str = "") -> np.random.Generator:
     h = hashlib.sha256(f"{scene}|{obj}|{d}|{seed}{tag}".encode()).digest()
     return np.random.default_rng(int.from_bytes(h[:8], "little"))

@@ -12,7 +12,6 @@ for every model.
 from __future__ import annotations
 
 import functools
-import json
 import multiprocessing as mp
 import time
 from pathlib import Path
@@ -47,7 +46,7 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
     files = D.shard_files(path)
     D.add_reach(files)
     specs = D.specs_of(files)
-    manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
+    manifest = D.read_manifest(path)
     jobs = []
     n_checked = 0
     for f in files:
@@ -64,8 +63,8 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
             done = {(int(t), int(d)) for t, d in z[key]} if key in z.files else set()
         data["grid"] = D.grids_job((specs[str(f)], [str(t) for t in data["targets"]]))
         pd, _ = predict(models, data)
-        only = {(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & (pd > threshold)
-                                                            & np.isin(reason, [3, 4])))} - done
+        only = {(int(t), int(d)) for t, d in zip(*np.nonzero(L.unproven_zeros(direction, reason)
+                                                            & (pd > threshold)))} - done
         if not only:
             continue
         props = {}
@@ -79,13 +78,10 @@ def recheck_zeros(path, models_dir=None, threshold: float = 0.3, workers: int = 
         n_checked += len(only)
     t0 = time.perf_counter()
     _, flipped = run_shard_jobs(jobs, workers, "rechecking zeros", quiet)
-    manifest.setdefault("rechecks", []).append({"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
-                                         "zeros_checked": n_checked, "flipped_to_1": flipped,
-                                         "proposals": proposals,
-                                         "dense_sweep_bases": len(L.DENSE_SWEEP), "dense_ik_tries": L.DENSE_IK_TRIES,
-                                         "elapsed_s": round(time.perf_counter() - t0, 1)})
-    (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    return manifest["rechecks"][-1]
+    return D.record(path, "rechecks", {"models": str(models_dir), "threshold": threshold, "scenes": len(jobs),
+                                       "zeros_checked": n_checked, "flipped_to_1": flipped, "proposals": proposals,
+                                       "dense_sweep_bases": len(L.DENSE_SWEEP), "dense_ik_tries": L.DENSE_IK_TRIES,
+                                       "elapsed_s": round(time.perf_counter() - t0, 1)})
 
 
 def search_zeros(path, seeds: int = L.SEARCH_SEEDS, ik_tries: int = L.SEARCH_IK_TRIES, workers: int = 2,
@@ -103,16 +99,13 @@ def search_zeros(path, seeds: int = L.SEARCH_SEEDS, ik_tries: int = L.SEARCH_IK_
             with np.load(f) as z:
                 fam[f] = str(z["family"])
         files = sorted((f for f in files if fam[f] in families), key=lambda f: list(families).index(fam[f]))
-    manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
     jobs = [(str(f), seeds, ik_tries) for f in files]
     t0 = time.perf_counter()
     n_checked, flipped = run_shard_jobs(jobs, workers, "searching zeros", quiet, job=_search_job)
-    manifest.setdefault("searches", []).append({"seeds": seeds, "ik_tries": ik_tries, "scenes": len(jobs),
-                                                "families": list(families) if families is not None else "all",
-                                                "zeros_checked": n_checked, "flipped_to_1": flipped,
-                                                "elapsed_s": round(time.perf_counter() - t0, 1)})
-    (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    return manifest["searches"][-1]
+    return D.record(path, "searches", {"seeds": seeds, "ik_tries": ik_tries, "scenes": len(jobs),
+                                       "families": list(families) if families is not None else "all",
+                                       "zeros_checked": n_checked, "flipped_to_1": flipped,
+                                       "elapsed_s": round(time.perf_counter() - t0, 1)})
 
 
 def _search_job(args) -> tuple[str, int, int, float]:
@@ -140,7 +133,7 @@ def _zero_pass(src, key: str, tag: str, feasible) -> tuple[str, int, int, float]
         arrays = {k: z[k] for k in z.files}
     direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
     seen = {(int(t), int(d)) for t, d in arrays.get(key, np.zeros((0, 2), int))}
-    todo = [(int(t), int(d)) for t, d in zip(*np.nonzero((direction == 0) & np.isin(reason, [3, 4])))
+    todo = [(int(t), int(d)) for t, d in zip(*np.nonzero(L.unproven_zeros(direction, reason)))
             if (int(t), int(d)) not in seen]
     scene = str(arrays["scene"])
     if not todo:
@@ -180,17 +173,14 @@ def guide_zeros(path, models_dir=None, seeds: int = GUIDE_SEEDS, proposals: int 
     favours, so a held-out set is searched with search_zeros. Recorded in each shard
     ("guided") and the manifest."""
     path = Path(path)
-    manifest = json.loads((path / "manifest.json").read_text()) if (path / "manifest.json").exists() else {}
     jobs = [(str(f), str(models_dir) if models_dir is not None else None, seeds, proposals, ik_tries)
             for f in D.shard_files(path)]
     t0 = time.perf_counter()
     n_checked, flipped = run_shard_jobs(jobs, workers, "guiding zeros", quiet, job=_guide_job)
-    manifest.setdefault("guided", []).append({"models": str(models_dir), "seeds": seeds, "proposals": proposals,
-                                              "ik_tries": ik_tries, "scenes": len(jobs),
-                                              "zeros_checked": n_checked, "flipped_to_1": flipped,
-                                              "elapsed_s": round(time.perf_counter() - t0, 1)})
-    (path / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    return manifest["guided"][-1]
+    return D.record(path, "guided", {"models": str(models_dir), "seeds": seeds, "proposals": proposals,
+                                     "ik_tries": ik_tries, "scenes": len(jobs),
+                                     "zeros_checked": n_checked, "flipped_to_1": flipped,
+                                     "elapsed_s": round(time.perf_counter() - t0, 1)})
 
 
 def guided_feasible(world, streams, spec, obj: str, di: int, base_probs, rng, seeds: int, proposals: int,
@@ -272,9 +262,8 @@ def _recheck_job(args) -> tuple[str, int, int, float]:
     label_seed = int(arrays["label_seed"])
     spec = D.shard_spec(arrays)
     direction, reason = arrays["direction"].copy(), arrays["reason"].copy()
-    todo = [(t, d) for t in range(direction.shape[0]) for d in range(5)
-            if direction[t, d] == 0 and L.REASONS[reason[t, d]] in ("base", "ik")
-            and (t, d) in only]
+    open_ = L.unproven_zeros(direction, reason)
+    todo = [(t, d) for t, d in sorted(only) if open_[t, d]]
     swept = {(int(a), int(b)) for a, b in arrays.get("rechecked", np.zeros((0, 2), int))}
     proposed = {(int(a), int(b)) for a, b in arrays.get("proposals_checked", np.zeros((0, 2), int))}
     flipped = 0
