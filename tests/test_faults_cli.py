@@ -65,6 +65,7 @@ def no_planning(monkeypatch):
     (["datagen", "--out", "d", "--guide-zeros", "m"], "no dataset"),
     (["train", "data", "--out", "no/such/dir/m"], "no/such/dir"),
     (["train", "data", "--out", "m", "--seed", "-1"], "--seed"),
+    (["train", "data", "more", "--out", "m"], "data is not a dataset folder"),
     (["eval-model", "--scenes", "open", "--seed", "-4"], "--seed"),
 ])
 def test_bad_arguments_exit_2_with_one_line_before_any_work(argv, words, tmp_path, monkeypatch,

@@ -33,6 +33,19 @@ def test_shards_and_resume(dataset):
     assert data["grid"].shape == (len(data["reach"]), 5, RC.N_GRID, RC.N_CANDIDATE)
 
 
+def test_two_folders_load_as_one_set(dataset, tmp_path):
+    (tmp_path / "shards").mkdir()
+    D.datagen(["blocked"], 1, 5, tmp_path, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
+    a, b = D.load_dataset(dataset), D.load_dataset(tmp_path)
+    both = D.load_dataset([dataset, tmp_path])
+    assert list(both["scenes"]) == list(a["scenes"]) + list(b["scenes"])
+    assert len(both["direction"]) == len(a["direction"]) + len(b["direction"])
+    # the second folder's candidates point at its own targets, after the first folder's
+    assert np.array_equal(both["base_target"][len(a["base_target"]):], b["base_target"] + len(a["direction"]))
+    with pytest.raises(InputError, match="more than one"):
+        D.load_dataset([dataset, dataset])
+
+
 def test_old_shards_get_the_geometry_features(dataset, tmp_path):
     src = dataset / "shards" / "open-5-000.npz"
     with np.load(src) as z:

@@ -109,7 +109,7 @@ def _datagen(args) -> int:
 
 def add_train_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train the direction and base networks (PyTorch, CPU)")
-    p.add_argument("data", help="dataset folder from `treetamp datagen`")
+    p.add_argument("data", nargs="+", help="dataset folder(s) from `treetamp datagen`, trained on as one set")
     p.add_argument("--out", required=True, type=out_dir, help="folder for heuristics.npz and train_report.json")
     p.add_argument("--epochs", type=_positive, default=15, help="direction-network epochs")
     p.add_argument("--base-epochs", type=_positive, default=30, help="base-network epochs")
@@ -122,10 +122,11 @@ def add_train_parser(sub) -> argparse.ArgumentParser:
 def _train(args) -> int:
     from treetamp.heuristics.train import train
 
-    data = Path(args.data)
-    if not (data / "shards").is_dir():
-        raise InputError(f"{data} is not a dataset folder (no shards/ inside; run `treetamp datagen`)", str(data))
-    train(data, args.out, epochs_dir=args.epochs, epochs_base=args.base_epochs, seed=args.seed,
+    data = [Path(d) for d in args.data]
+    for d in data:
+        if not (d / "shards").is_dir():
+            raise InputError(f"{d} is not a dataset folder (no shards/ inside; run `treetamp datagen`)", str(d))
+    train(data[0] if len(data) == 1 else data, args.out, epochs_dir=args.epochs, epochs_base=args.base_epochs, seed=args.seed,
           threads=args.threads, log=lambda m: print(m, file=sys.stderr, flush=True))
     return 0
 

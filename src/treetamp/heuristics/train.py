@@ -203,7 +203,7 @@ def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 30, seed: int 
     train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
                      "base_position": binary_metrics(yb, pb)}
     meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION, "head": "shared",
-            "train_data": str(data_dir), "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
+            "train_data": _names(data_dir), "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
             "train_scenes": int(len(data["scenes"])), "train_targets": int(T),
             "train_direction_labels": int(data["direction"].size), "train_base_labels": int(len(yb)),
             "train_seconds": round(elapsed, 1), "load_seconds": round(t_load, 1),
@@ -216,6 +216,11 @@ def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 30, seed: int 
     (out / "train_report.json").write_text(json.dumps(meta, indent=2) + "\n")
     log(f"trained in {elapsed:.0f} s; train metrics {train_metrics}; wrote {out / 'heuristics.npz'}")
     return meta
+
+
+def _names(data_dir):
+    """The training folder's name, or the list of them."""
+    return str(data_dir) if isinstance(data_dir, (str, Path)) else [str(d) for d in data_dir]
 
 
 def export(dnet, bnet, s_mean, s_std, b_mean, b_std, meta: dict, path) -> None:
