@@ -43,20 +43,25 @@ bench-standard: $(STAMP)
 	$(BIN)/treetamp bench --scenes $(foreach fs,$(STANDARD),bench/standard/scenes/$(subst :,,$(fs))) \
 		--repeats 1 --policies random,learned --time-limit 90 --workers 2 --resume --report --out bench/standard
 
-# The every-family networks (MODEL_CARD.md's version 14) from nothing (issue 22, item 5; the
+# The every-family networks (MODEL_CARD.md's version 15) from nothing (issue 22, item 5; the
 # card says what each step gives and how long it took): 200 scenes of each generated family
 # and of `stacked` at seed 1000, labelled by the simulator with the cheap sweep; a first
 # model trained on them; the zeros it doubts given the full sweep and IK from its best
 # ring-grid poses; then 400 scenes halfway through a plan (`placed`), a second model, its
 # doubted zeros, a third model, its doubted zeros, a fourth model (version 12), every zero
-# given IK from the bases its base network ranks best (--guide-zeros), the final model. Writes data/train/
-# (labels, resumable: a stopped `make models` goes on where it stopped) and data/models/;
-# the shipped src/treetamp/data/models/heuristics.npz is left alone.
+# given IK from the bases its base network ranks best (--guide-zeros), a fifth model
+# (version 14); then packing's scenes 200-399 (seed 1000, guided by the fourth, as version
+# 14's recipe would have), 600 more packing scenes (seed 1600, a second folder) whose zeros
+# the fifth rechecks and guides, and the final model on both folders. Writes
+# data/train/ and data/train_more/ (labels, resumable: a stopped `make models` goes on where
+# it stopped) and data/models/; the shipped src/treetamp/data/models/heuristics.npz is left alone.
 TRAIN := data/train
 GENERATED := open blocked unreachable cluttered place rearrange packing kitchen sorting clutter \
 	distractors nonmonotonic occupied stacking stacked
 LABEL := --seed 1000 --workers 2 --dense-bases 192 --dense-ik-tries 1 --out $(TRAIN)
 RECHECK := --recheck-threshold 0.3 --workers 2 --out $(TRAIN)
+MORE := data/train_more
+MORE_LABEL := --seed 1600 --workers 2 --dense-bases 192 --dense-ik-tries 1 --out $(MORE)
 models: $(STAMP)
 	mkdir -p $(TRAIN)
 	$(BIN)/treetamp datagen --families $(GENERATED) --scenes 200 $(LABEL)
@@ -69,7 +74,13 @@ models: $(STAMP)
 	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/third $(RECHECK)
 	test -f $(TRAIN)/fourth/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/fourth
 	$(BIN)/treetamp datagen --guide-zeros $(TRAIN)/fourth --workers 2 --out $(TRAIN)
-	$(BIN)/treetamp train $(TRAIN) --out data/models
+	test -f $(TRAIN)/fifth/heuristics.npz || $(BIN)/treetamp train $(TRAIN) --out $(TRAIN)/fifth
+	$(BIN)/treetamp datagen --families packing --scenes 400 $(LABEL)
+	$(BIN)/treetamp datagen --guide-zeros $(TRAIN)/fourth --workers 2 --out $(TRAIN)
+	$(BIN)/treetamp datagen --families packing --scenes 600 $(MORE_LABEL)
+	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/fifth --recheck-threshold 0.3 --workers 2 --out $(MORE)
+	$(BIN)/treetamp datagen --guide-zeros $(TRAIN)/fifth --workers 2 --out $(MORE)
+	$(BIN)/treetamp train $(TRAIN) $(MORE) --out data/models
 
 # The held-out sets the MODEL_CARD scores the networks on: C (seed 4000) and D (seed 5000),
 # each 10 scenes of every generated family and of `stacked`, 30 of `placed`, the full sweep;

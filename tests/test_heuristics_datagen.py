@@ -38,10 +38,12 @@ def test_two_folders_load_as_one_set(dataset, tmp_path):
     D.datagen(["blocked"], 1, 5, tmp_path, workers=1, quiet=True, dense_bases=8, dense_ik_tries=1)
     a, b = D.load_dataset(dataset), D.load_dataset(tmp_path)
     both = D.load_dataset([dataset, tmp_path])
-    assert list(both["scenes"]) == list(a["scenes"]) + list(b["scenes"])
+    # shards in scene-name order whatever their folder: blocked's before open's
+    assert list(both["scenes"]) == list(b["scenes"]) + list(a["scenes"])
     assert len(both["direction"]) == len(a["direction"]) + len(b["direction"])
-    # the second folder's candidates point at its own targets, after the first folder's
-    assert np.array_equal(both["base_target"][len(a["base_target"]):], b["base_target"] + len(a["direction"]))
+    assert np.array_equal(both["direction"], np.concatenate([b["direction"], a["direction"]]))
+    # open's candidates point at its own targets, after blocked's
+    assert np.array_equal(both["base_target"][len(b["base_target"]):], a["base_target"] + len(b["direction"]))
     with pytest.raises(InputError, match="more than one"):
         D.load_dataset([dataset, dataset])
 

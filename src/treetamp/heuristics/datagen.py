@@ -222,7 +222,9 @@ def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.nd
     reach.ring_grid on the regenerated scene), which the direction head's summary needs;
     computed by `workers` spawned processes (more than 1 needs the caller's main guard)."""
     paths = [path] if isinstance(path, (str, Path)) else list(path)
-    files = [f for p in paths for f in shard_files(p)]
+    # One order by scene name whatever folder a shard is in: training on folders A and B is
+    # training on their shards gathered in one folder, to the weight.
+    files = sorted((f for p in paths for f in shard_files(p)), key=lambda f: f.name)
     add_reach(files)
     keys_t = ("images", "scalars", "reach", "direction", "reason")
     keys_b = ("base_direction", "base_features", "base_candidate", "base_seed", "base_label", "base_sweep")
