@@ -222,8 +222,8 @@ def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.nd
     reach.ring_grid on the regenerated scene), which the direction head's summary needs;
     computed by `workers` spawned processes (more than 1 needs the caller's main guard)."""
     paths = [path] if isinstance(path, (str, Path)) else list(path)
-    # One order by scene name whatever folder a shard is in: training on folders A and B is
-    # training on their shards gathered in one folder, to the weight.
+    # One order by scene name whatever folder a shard is in: training on folders A and B sees
+    # the same arrays in the same order as training on their shards gathered in one folder.
     files = sorted((f for p in paths for f in shard_files(p)), key=lambda f: f.name)
     add_reach(files)
     keys_t = ("images", "scalars", "reach", "direction", "reason")
