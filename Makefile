@@ -59,7 +59,8 @@ TRAIN := data/train
 GENERATED := open blocked unreachable cluttered place rearrange packing kitchen sorting clutter \
 	distractors nonmonotonic occupied stacking stacked
 LABEL := --seed 1000 --workers 2 --dense-bases 192 --dense-ik-tries 1 --out $(TRAIN)
-RECHECK := --recheck-threshold 0.3 --workers 2 --out $(TRAIN)
+RECHECK_AT := --recheck-threshold 0.3 --workers 2
+RECHECK := $(RECHECK_AT) --out $(TRAIN)
 MORE := data/train_more
 MORE_LABEL := --seed 1600 --workers 2 --dense-bases 192 --dense-ik-tries 1 --out $(MORE)
 models: $(STAMP)
@@ -78,7 +79,7 @@ models: $(STAMP)
 	$(BIN)/treetamp datagen --families packing --scenes 400 $(LABEL)
 	$(BIN)/treetamp datagen --guide-zeros $(TRAIN)/fourth --workers 2 --out $(TRAIN)
 	$(BIN)/treetamp datagen --families packing --scenes 600 $(MORE_LABEL)
-	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/fifth --recheck-threshold 0.3 --workers 2 --out $(MORE)
+	$(BIN)/treetamp datagen --recheck-zeros $(TRAIN)/fifth $(RECHECK_AT) --out $(MORE)
 	$(BIN)/treetamp datagen --guide-zeros $(TRAIN)/fifth --workers 2 --out $(MORE)
 	$(BIN)/treetamp train $(TRAIN) $(MORE) --out data/models
 

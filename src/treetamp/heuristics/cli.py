@@ -126,7 +126,7 @@ def _train(args) -> int:
     for d in data:
         if not (d / "shards").is_dir():
             raise InputError(f"{d} is not a dataset folder (no shards/ inside; run `treetamp datagen`)", str(d))
-    train(data[0] if len(data) == 1 else data, args.out, epochs_dir=args.epochs, epochs_base=args.base_epochs, seed=args.seed,
+    train(data, args.out, epochs_dir=args.epochs, epochs_base=args.base_epochs, seed=args.seed,
           threads=args.threads, log=lambda m: print(m, file=sys.stderr, flush=True))
     return 0
 

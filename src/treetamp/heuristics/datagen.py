@@ -215,16 +215,33 @@ def shard_files(path) -> list[Path]:
     return files
 
 
+def folders(path) -> list[Path]:
+    """A dataset path (a folder or one .npz) or a list of them, as a list."""
+    return [Path(path)] if isinstance(path, (str, Path)) else [Path(p) for p in path]
+
+
+def dataset_files(path) -> list[Path]:
+    """The shards of one or several dataset folders in one order by scene name (a shard is
+    named after its scene), so training on folders A and B sees the same arrays in the same
+    order as training on their shards gathered in one folder. A scene in two folders is
+    refused before anything is read."""
+    files = sorted((f for p in folders(path) for f in shard_files(p)), key=lambda f: f.name)
+    twice = [b for a, b in zip(files, files[1:]) if a.name == b.name]
+    if twice:
+        from treetamp.errors import InputError
+
+        raise InputError(f"scene {twice[0].stem} is in more than one of the dataset folders "
+                         f"({len(twice)} such scenes): each scene may be trained on once", str(twice[0]))
+    return files
+
+
 def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.ndarray]:
     """All shards of a dataset folder (or one .npz, or a list of either: a training set grown
     in a second folder) concatenated; base_target made global.
     grids: also the ring grid of every target ("grid", (T, 5, N_GRID, N_CANDIDATE) float16,
     reach.ring_grid on the regenerated scene), which the direction head's summary needs;
     computed by `workers` spawned processes (more than 1 needs the caller's main guard)."""
-    paths = [path] if isinstance(path, (str, Path)) else list(path)
-    # One order by scene name whatever folder a shard is in: training on folders A and B sees
-    # the same arrays in the same order as training on their shards gathered in one folder.
-    files = sorted((f for p in paths for f in shard_files(p)), key=lambda f: f.name)
+    files = dataset_files(path)
     add_reach(files)
     keys_t = ("images", "scalars", "reach", "direction", "reason")
     keys_b = ("base_direction", "base_features", "base_candidate", "base_seed", "base_label", "base_sweep")
@@ -241,15 +258,8 @@ def load_dataset(path, grids: bool = False, workers: int = 1) -> dict[str, np.nd
             acc["target_family"].append(np.full(n, str(z["family"]), dtype=object))
             scenes.append((str(z["scene"]), int(z["scene_seed"])))
             offset += n
-    names = [s for s, _ in scenes]
-    if len(set(names)) < len(names):
-        from treetamp.errors import InputError
-
-        twice = sorted({s for s in names if names.count(s) > 1})
-        raise InputError(f"scene {twice[0]} is in more than one of the dataset folders "
-                         f"({len(twice)} such scenes): each scene may be trained on once", str(path))
     data = {k: np.concatenate(v) for k, v in acc.items()}
-    data["scenes"] = np.array(names)
+    data["scenes"] = np.array([s for s, _ in scenes])
     data["scene_seeds"] = np.array(sorted({s for _, s in scenes}))
     if grids:
         data["grid"] = dataset_grids(files, workers)

@@ -146,7 +146,7 @@ def _fit(torch, net, loss_of, n: int, batch: int, epochs: int, lr: float,
 def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 30, seed: int = 0, threads: int = 2,
           log=print) -> dict:
     torch = _torch()
-    from treetamp.heuristics.datagen import load_dataset
+    from treetamp.heuristics import datagen as D
 
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
@@ -155,7 +155,7 @@ def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 30, seed: int 
     torch.set_flush_denormal(True)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    data = load_dataset(data_dir, grids=True, workers=threads)
+    data = D.load_dataset(data_dir, grids=True, workers=threads)
     T = len(data["scalars"])
     t_load = time.perf_counter() - t0
     log(f"loaded {T} targets with their ring grids ({t_load:.0f} s)")
@@ -202,8 +202,9 @@ def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 30, seed: int 
     pd = 1 / (1 + np.exp(-np.concatenate(logits))) * fits
     train_metrics = {"grasp_direction": binary_metrics(data["direction"].reshape(-1), pd.reshape(-1)),
                      "base_position": binary_metrics(yb, pb)}
+    names = [str(d) for d in D.folders(data_dir)]
     meta = {"format": "treetamp-heuristics-models/1", "features": F.FEATURE_VERSION, "head": "shared",
-            "train_data": _names(data_dir), "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
+            "train_data": names[0] if len(names) == 1 else names, "train_scene_seeds": [int(s) for s in data["scene_seeds"]],
             "train_scenes": int(len(data["scenes"])), "train_targets": int(T),
             "train_direction_labels": int(data["direction"].size), "train_base_labels": int(len(yb)),
             "train_seconds": round(elapsed, 1), "load_seconds": round(t_load, 1),
@@ -216,11 +217,6 @@ def train(data_dir, out, epochs_dir: int = 15, epochs_base: int = 30, seed: int 
     (out / "train_report.json").write_text(json.dumps(meta, indent=2) + "\n")
     log(f"trained in {elapsed:.0f} s; train metrics {train_metrics}; wrote {out / 'heuristics.npz'}")
     return meta
-
-
-def _names(data_dir):
-    """The training folder's name, or the list of them."""
-    return str(data_dir) if isinstance(data_dir, (str, Path)) else [str(d) for d in data_dir]
 
 
 def export(dnet, bnet, s_mean, s_std, b_mean, b_std, meta: dict, path) -> None:
